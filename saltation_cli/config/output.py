@@ -1,0 +1,28 @@
+"""``[output]``: the run directory and what is written when."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from saltation_cli.config.base import Schedule, StrictModel
+
+
+class Output(StrictModel):
+    """Where results go and on which schedules. A schedule left out writes nothing."""
+
+    directory: str | None = Field(
+        None,
+        description=(
+            "run directory, relative to the working directory; by default a new folder"
+            " named after the case and the start time"
+        ),
+    )
+    checkpoint: Schedule | None = Field(
+        None, description="checkpoint schedule (one is also written at every phase end)"
+    )
+    checkpoints_kept: int = Field(3, ge=1, description="newest checkpoints kept [-]")
+    fields: Schedule | None = Field(None, description="HDF5 + XDMF field snapshots")
+    particles: Schedule | None = Field(None, description="particle snapshots (HDF5 + XDMF)")
+    statistics: Schedule | None = Field(
+        None, description="statistics samples during statistics phases"
+    )

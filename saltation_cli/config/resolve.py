@@ -1,0 +1,391 @@
+"""From a schema-valid :class:`Case` to a :class:`ResolvedCase`: grids, spheres, scales.
+
+All cross-section checks run here, before anything large is allocated: periodic faces in
+pairs, whole cell counts, divisibility by the LES factor, particle resolution D/dx, spheres
+inside the box and not overlapping, a sane phase order, and units in T only where a
+friction velocity exists. Every finding is a :class:`Problem` with its TOML key path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from saltation_cli.bed.sphere_file import SphereFileError, SphereSet, read_sphere_file
+from saltation_cli.config.case import Case
+from saltation_cli.config.domain import AXES, FaceBC
+from saltation_cli.config.particles import (
+    AllFixed,
+    AllMobile,
+    ByFlag,
+    FileSource,
+    FixedBelow,
+    InlineSource,
+)
+from saltation_cli.config.phases import TIMED_KINDS
+from saltation_cli.config.problems import CaseError, Problem, Severity
+from saltation_cli.config.scales import FlowScales, flow_scales
+
+MIN_CELLS_PER_DIAMETER = 8.0
+WARN_CELLS_PER_DIAMETER = 12.0
+_WHOLE_TOL = 1e-6
+
+
+@dataclass
+class ResolvedCase:
+    """A checked case with what follows from it; plain values, no large arrays yet."""
+
+    case: Case
+    base_dir: Path
+    scales: FlowScales
+    dns_cells: tuple[int, int, int] | None = None
+    les_cells: tuple[int, int, int] | None = None
+    spheres: SphereSet | None = None
+    fixed: np.ndarray | None = None
+    warnings: list[Problem] = field(default_factory=list)
+
+    @property
+    def spacing(self) -> tuple[float, float, float] | None:
+        """DNS cell size (dx, dy, dz) [m]."""
+        if self.dns_cells is None:
+            return None
+        return tuple(L / n for L, n in zip(self.case.domain.lengths, self.dns_cells, strict=True))
+
+    @property
+    def phase_kinds(self) -> list[str]:
+        """The phase kinds in order."""
+        return [p.kind for p in self.case.phases]
+
+
+class _Findings:
+    """Collects problems; ``error``/``warn`` record one with its key path."""
+
+    def __init__(self) -> None:
+        self.items: list[Problem] = []
+
+    def error(self, path: str, message: str) -> None:
+        self.items.append(Problem(path, message, Severity.error))
+
+    def warn(self, path: str, message: str) -> None:
+        self.items.append(Problem(path, message, Severity.warning))
+
+    @property
+    def has_errors(self) -> bool:
+        return any(p.severity is Severity.error for p in self.items)
+
+
+def resolve_case(case: Case, base_dir: Path) -> ResolvedCase:
+    """Run every cross-section check; raise :class:`CaseError` listing all errors found."""
+    out = ResolvedCase(case=case, base_dir=base_dir, scales=flow_scales(case))
+    found = _Findings()
+    _check_boundaries(case, found)
+    _check_forcing(case, out.scales, found)
+    out.spheres = _load_spheres(case, base_dir, found)
+    _resolve_grid(case, out, found)
+    if out.spheres is not None:
+        _check_spheres_in_box(case, out.spheres, found)
+        _check_overlaps(case, out.spheres, found)
+        out.fixed = _fixed_mask(case, out.spheres, found)
+    _check_phases(case, out, found)
+    _check_units_of_T(case, out.scales, found)
+    _check_ibm_and_numerics(case, out, found)
+    out.warnings = [p for p in found.items if p.severity is Severity.warning]
+    if found.has_errors:
+        raise CaseError(found.items)
+    return out
+
+
+def _check_boundaries(case: Case, found: _Findings) -> None:
+    bcs = case.domain.boundaries
+    for axis in AXES:
+        low, high = bcs.pair(axis)
+        if (low is FaceBC.periodic) != (high is FaceBC.periodic):
+            odd = f"{axis}_high" if low is FaceBC.periodic else f"{axis}_low"
+            other = f"{axis}_low" if odd.endswith("high") else f"{axis}_high"
+            found.error(
+                f"domain.boundaries.{odd}",
+                f"periodic faces come in pairs: {other} is periodic but {odd} is"
+                f" '{getattr(bcs, odd)}'",
+            )
+    if case.domain.bed_level >= case.domain.lengths[1]:
+        found.error(
+            "domain.bed_level",
+            f"must lie below the box top Ly = {case.domain.lengths[1]:g} m,"
+            f" got {case.domain.bed_level:g}",
+        )
+
+
+def _check_forcing(case: Case, scales: FlowScales, found: _Findings) -> None:
+    forcing = case.forcing
+    if forcing.bulk_velocity is not None and not case.domain.boundaries.periodic("x"):
+        found.error("forcing.bulk_velocity", "a constant flow rate needs periodic x faces")
+    if forcing.bulk_velocity is not None and scales.h is None:
+        found.error("forcing.bulk_velocity", "a constant flow rate needs walls on the y faces")
+
+
+def _load_spheres(case: Case, base_dir: Path, found: _Findings) -> SphereSet | None:
+    particles = case.particles
+    if particles is None:
+        return None
+    source = particles.source
+    nominal = particles.material.diameter
+    if isinstance(source, InlineSource):
+        pos = np.array([s.position for s in source.spheres], dtype=np.float64)
+        dia = np.array([s.diameter or nominal for s in source.spheres], dtype=np.float64)
+        flags = [s.fixed for s in source.spheres]
+        fixed = None if any(f is None for f in flags) else np.array(flags, dtype=bool)
+        return SphereSet(pos, dia, fixed)
+    if isinstance(source, FileSource):
+        path = Path(source.path)
+        path = path if path.is_absolute() else base_dir / path
+        try:
+            return read_sphere_file(path)
+        except SphereFileError as exc:
+            found.error("particles.source.path", str(exc))
+            return None
+    return None  # the generator builds its spheres in the bed phase
+
+
+def _sphere_where(case: Case, spheres: SphereSet, i: int) -> tuple[str, str]:
+    """Key path and a phrase naming sphere ``i`` for messages."""
+    source = case.particles.source
+    if isinstance(source, InlineSource):
+        return f"particles.source.spheres[{i}].position", f"sphere {i}"
+    line = f" (line {int(spheres.lines[i])})" if spheres.lines is not None else ""
+    return "particles.source.path", f"sphere {i}{line}"
+
+
+def _resolve_grid(case: Case, out: ResolvedCase, found: _Findings) -> None:
+    grid = case.grid
+    lengths = case.domain.lengths
+    particles = case.particles
+    if grid.cells is not None:
+        cells = tuple(grid.cells)
+    else:
+        if particles is None:
+            found.error("grid.cells_per_diameter", "needs [particles] to know the diameter D")
+            return
+        dx = particles.material.diameter / grid.cells_per_diameter
+        raw = [L / dx for L in lengths]
+        bad = [
+            f"L{a}/dx = {n:.6g}"
+            for a, n in zip(AXES, raw, strict=True)
+            if abs(n - round(n)) > _WHOLE_TOL * n
+        ]
+        if bad:
+            found.error(
+                "grid.cells_per_diameter",
+                f"cell counts must come out whole with dx = D/{grid.cells_per_diameter:g}:"
+                f" {', '.join(bad)}",
+            )
+            return
+        cells = tuple(round(n) for n in raw)
+    out.dns_cells = cells
+    spacing = [L / n for L, n in zip(lengths, cells, strict=True)]
+    if particles is not None:
+        if max(spacing) - min(spacing) > 1e-9 * max(spacing):
+            found.error(
+                "grid.cells",
+                "spheres need cubic cells (dx = dy = dz); got "
+                + ", ".join(f"d{a} = {d:.4g} m" for a, d in zip(AXES, spacing, strict=True)),
+            )
+        diameters = out.spheres.diameter if out.spheres is not None else None
+        d_min = float(diameters.min()) if diameters is not None else particles.material.diameter
+        ratio = d_min / max(spacing)
+        key = "grid.cells" if grid.cells is not None else "grid.cells_per_diameter"
+        if ratio < MIN_CELLS_PER_DIAMETER:
+            found.error(key, f"D/dx must be >= {MIN_CELLS_PER_DIAMETER:g}, got {ratio:.3g}")
+        elif ratio < WARN_CELLS_PER_DIAMETER:
+            found.warn(
+                key,
+                f"D/dx = {ratio:.3g} is below {WARN_CELLS_PER_DIAMETER:g}: the near-sphere flow"
+                " is under-resolved",
+            )
+    if "les_spinup" in [p.kind for p in case.phases]:
+        factor = grid.les_coarsening
+        odd = [f"{a} ({n})" for a, n in zip(AXES, cells, strict=True) if n % factor]
+        if odd:
+            found.error(
+                "grid.les_coarsening",
+                f"the grid {'x'.join(map(str, cells))} is not divisible by {factor} along"
+                f" {', '.join(odd)}",
+            )
+        else:
+            out.les_cells = tuple(n // factor for n in cells)
+
+
+def _check_spheres_in_box(case: Case, spheres: SphereSet, found: _Findings) -> None:
+    tol = case.particles.overlap_tolerance
+    lengths = np.asarray(case.domain.lengths)
+    radius = spheres.diameter / 2.0
+    reported = 0
+    for axis, name in enumerate(AXES):
+        c = spheres.position[:, axis]
+        if case.domain.boundaries.periodic(name):
+            outside = (c < 0.0) | (c > lengths[axis])
+            limit = f"periodic: centre must lie in [0, {lengths[axis]:g}]"
+        else:
+            slack = tol * spheres.diameter
+            outside = (c - radius < -slack) | (c + radius > lengths[axis] + slack)
+            limit = f"sphere must lie within [0, {lengths[axis]:g}]"
+        for i in np.flatnonzero(outside)[: max(0, 3 - reported)]:
+            path, who = _sphere_where(case, spheres, int(i))
+            found.error(
+                path,
+                f"{who} is outside the domain along {name}: centre {c[i]:.6g} m, D ="
+                f" {spheres.diameter[i]:.4g} m ({limit})",
+            )
+            reported += 1
+        if np.count_nonzero(outside) > 3:
+            found.error(
+                "particles.source",
+                f"{np.count_nonzero(outside)} spheres lie outside the domain along {name}",
+            )
+
+
+def _check_overlaps(case: Case, spheres: SphereSet, found: _Findings) -> None:
+    if len(spheres) < 2:
+        return
+    from scipy.spatial import cKDTree
+
+    lengths = np.asarray(case.domain.lengths, dtype=np.float64)
+    periodic = [case.domain.boundaries.periodic(a) for a in AXES]
+    pos = spheres.position.copy()
+    box = np.empty(3)
+    reach = float(spheres.diameter.max())
+    for axis in range(3):
+        if periodic[axis]:
+            pos[:, axis] = np.mod(pos[:, axis], lengths[axis])
+            box[axis] = lengths[axis]
+        else:  # a box too large to wrap within the search radius
+            pos[:, axis] -= pos[:, axis].min()
+            box[axis] = pos[:, axis].max() + 3.0 * reach + 1.0
+    pos = np.minimum(pos, np.nextafter(box, 0.0))
+    pairs = cKDTree(pos, boxsize=box).query_pairs(reach, output_type="ndarray")
+    if pairs.size == 0:
+        return
+    delta = pos[pairs[:, 0]] - pos[pairs[:, 1]]
+    for axis in range(3):
+        if periodic[axis]:
+            delta[:, axis] -= box[axis] * np.round(delta[:, axis] / box[axis])
+    dist = np.linalg.norm(delta, axis=1)
+    d_i, d_j = spheres.diameter[pairs[:, 0]], spheres.diameter[pairs[:, 1]]
+    overlap = (0.5 * (d_i + d_j) - dist) / np.minimum(d_i, d_j)
+    bad = np.flatnonzero(overlap > case.particles.overlap_tolerance)
+    for k in bad[np.argsort(-overlap[bad])][:3]:
+        i, j = int(pairs[k, 0]), int(pairs[k, 1])
+        path, who_i = _sphere_where(case, spheres, i)
+        _, who_j = _sphere_where(case, spheres, j)
+        found.error(
+            path,
+            f"{who_i} and {who_j} overlap by {overlap[k]:.3g} D, more than"
+            f" particles.overlap_tolerance = {case.particles.overlap_tolerance:g}",
+        )
+    if bad.size > 3:
+        found.error("particles.source", f"{bad.size} sphere pairs overlap beyond the tolerance")
+
+
+def _fixed_mask(case: Case, spheres: SphereSet, found: _Findings) -> np.ndarray | None:
+    rule = case.particles.mobility
+    n = len(spheres)
+    if isinstance(rule, AllFixed):
+        return np.ones(n, dtype=bool)
+    if isinstance(rule, AllMobile):
+        return np.zeros(n, dtype=bool)
+    if isinstance(rule, FixedBelow):
+        return spheres.position[:, 1] < rule.height
+    if isinstance(rule, ByFlag):
+        if spheres.fixed is None:
+            found.error(
+                "particles.mobility.rule",
+                "'flag' needs a fixed flag on every sphere (a fifth column in a text file,"
+                " spheres/fixed in HDF5, or 'fixed' on every inline sphere)",
+            )
+            return None
+        return spheres.fixed.copy()
+    return None
+
+
+def _check_phases(case: Case, out: ResolvedCase, found: _Findings) -> None:
+    kinds = out.phase_kinds
+    once = ("bed", "les_spinup", "interpolate", "release")
+    for kind in once:
+        where = [i for i, k in enumerate(kinds) if k == kind]
+        for i in where[1:]:
+            found.error(f"phases[{i}].kind", f"'{kind}' may appear only once")
+    if "bed" in kinds and kinds.index("bed") != 0:
+        found.error(f"phases[{kinds.index('bed')}].kind", "'bed' must be the first phase")
+    for i, kind in enumerate(kinds):
+        if kind in ("bed", "release") and case.particles is None:
+            found.error(f"phases[{i}].kind", f"'{kind}' needs a [particles] section")
+        if kind == "les_spinup" and (i + 1 >= len(kinds) or kinds[i + 1] != "interpolate"):
+            found.error(
+                f"phases[{i}].kind",
+                "'les_spinup' must be followed directly by 'interpolate' (to reach the DNS grid)",
+            )
+        if kind == "interpolate" and (i == 0 or kinds[i - 1] != "les_spinup"):
+            found.error(f"phases[{i}].kind", "'interpolate' must follow 'les_spinup' directly")
+    if "les_spinup" in kinds:
+        start = kinds.index("les_spinup")
+        for i, kind in enumerate(kinds[:start]):
+            if kind in ("dns_develop", "statistics", "release"):
+                found.error(
+                    f"phases[{i}].kind",
+                    f"'{kind}' comes before 'les_spinup'; the LES spin-up starts the flow",
+                )
+    if "release" in kinds and out.fixed is not None and out.fixed.all():
+        found.error(
+            f"phases[{kinds.index('release')}].kind",
+            "'release' frees no sphere: the mobility rule fixes every sphere",
+        )
+    if not any(k in TIMED_KINDS for k in kinds):
+        found.error("phases", "no phase advances time: the run would have no stop criterion")
+    if "les_spinup" in kinds and case.les.closure == "none":
+        found.warn("les.closure", "the LES spin-up runs without a subgrid closure")
+
+
+def _check_units_of_T(case: Case, scales: FlowScales, found: _Findings) -> None:
+    if scales.u_tau is not None:
+        return
+    why = f"T = d/u_tau is undefined here ({scales.basis}); give it in seconds"
+    for i, phase in enumerate(case.phases):
+        if getattr(phase, "duration_T", None) is not None:
+            found.error(f"phases[{i}].duration_T", why)
+    for name in ("checkpoint", "fields", "particles", "statistics"):
+        schedule = getattr(case.output, name)
+        if schedule is not None and schedule.uses_T:
+            found.error(f"output.{name}.every_T", why)
+
+
+def _check_ibm_and_numerics(case: Case, out: ResolvedCase, found: _Findings) -> None:
+    ibm = case.ibm
+    if (
+        case.particles is not None
+        and ibm.slip_tolerance is not None
+        and ibm.velocity_scale is None
+        and out.scales.u_tau is None
+    ):
+        found.error(
+            "ibm.velocity_scale",
+            "slip_tolerance needs a reference velocity: give ibm.velocity_scale [m/s]",
+        )
+    dt = case.numerics.dt
+    if dt is not None and out.dns_cells is not None:
+        dx = min(out.spacing)
+        limit = dx * dx / (6.0 * case.fluid.kinematic_viscosity)
+        if dt > case.numerics.viscous_limit * limit:
+            found.warn(
+                "numerics.dt",
+                f"dt = {dt:g} s exceeds {case.numerics.viscous_limit:g} x the explicit viscous"
+                f" limit dx^2/(6 nu) = {limit:.3g} s: diffusion may be unstable",
+            )
+
+
+def load_case(path: Path) -> ResolvedCase:
+    """Read, schema-validate and cross-check a case file; raise :class:`CaseError`."""
+    from saltation_cli.config.loading import read_case_file
+
+    path = Path(path)
+    return resolve_case(read_case_file(path), path.resolve().parent)

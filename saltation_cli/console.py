@@ -1,0 +1,138 @@
+"""Terminal output: rich consoles for results (stdout) and diagnostics (stderr).
+
+Configured from :mod:`saltation_cli.cli` only; numerics never print.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from saltation_cli.config.problems import Problem, Severity
+
+out = Console(highlight=False, soft_wrap=True)
+err = Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+def print_problems(problems: list[Problem], console: Console = err) -> None:
+    """List errors and warnings, each with its TOML key path."""
+    for p in problems:
+        if p.severity is Severity.error:
+            console.print(f"[bold red]error[/]: {_escape(str(p))}")
+        else:
+            console.print(f"[yellow]warning[/]: {_escape(str(p))}")
+
+
+def _escape(text: str) -> str:
+    from rich.markup import escape
+
+    return escape(text)
+
+
+def _fmt(value: Any, spec: str = ".4g", unit: str = "") -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        text = format(value, spec)
+    else:
+        text = str(value)
+    return f"{text} {unit}".rstrip()
+
+
+def _bytes(n: int | None) -> str:
+    if n is None:
+        return "—"
+    size = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if size < 1024 or unit == "TiB":
+            return f"{size:.3g} {unit}"
+        size /= 1024
+    return f"{n} B"
+
+
+def derived_table(name: str, d: dict[str, Any]) -> Table:
+    """The derived quantities of a case as one rich table."""
+    t = Table(title=f"saltate case '{name}'", show_header=True, header_style="bold")
+    t.add_column("quantity")
+    t.add_column("value", justify="right")
+    t.add_column("note", style="dim")
+    cells = d["cells"]
+    parts = d["particles"]
+    rows = [
+        ("flow", None, None),
+        ("friction velocity u_tau", _fmt(d["u_tau"], unit="m/s"), d["u_tau_basis"]),
+        ("flow depth h", _fmt(d["h"], unit="m"), "above the effective bed"),
+        ("time unit T = d/u_tau", _fmt(d["T"], unit="s"), None),
+        ("Re_h+ = u_tau h / nu", _fmt(d["re_h_plus"], ".4g"), None),
+        ("dx+ = dx u_tau / nu", _fmt(d["dx_plus"], ".3g"), None),
+        ("grid", None, None),
+        *[
+            (f"{k} cells", " x ".join(map(str, v)), f"{_fmt(float(_prod(v)), '.3g')} cells")
+            for k, v in cells.items()
+        ],
+        ("dx", _fmt(d["dx"], unit="m"), None),
+        ("particles", None, None),
+        (
+            "spheres total / fixed / mobile",
+            f"{parts['total']} / {_fmt(parts['fixed'])} / {_fmt(parts['mobile'])}",
+            None,
+        ),
+        ("diameter D", _fmt(d["D"], unit="m"), None),
+        ("density ratio s", _fmt(d["s"], ".4g"), None),
+        ("Re_D+ = u_tau D / nu", _fmt(d["re_d_plus"], ".4g"), None),
+        ("Shields number", _fmt(d["shields"], ".4g"), "u_tau² / ((s-1) |g_y| D)"),
+        ("D/dx", _fmt(d["D_over_dx"], ".4g"), None),
+        ("crest height k", _fmt(d["crest_height"], unit="m"), None),
+        ("solid fraction of the box", _fmt(d["solid_fraction"], ".3g"), None),
+        (
+            "markers (per sphere)",
+            f"{d['markers']} ({d['markers_per_sphere']})",
+            "before buried markers are skipped",
+        ),
+        ("time", None, None),
+        ("dt", _fmt(d["dt"], unit="s"), d["dt_basis"]),
+        ("CFL estimate", _fmt(d["cfl_estimate"], ".3g"), d["velocity_scale_basis"]),
+        ("steps per T", _fmt(d["steps_per_T"], ".5g"), None),
+        ("total steps", str(d["total_steps"]), None),
+        ("cost", None, None),
+        (
+            "memory (DNS phase)",
+            _bytes(d["memory_bytes"]),
+            f"{_fmt(d['bytes_per_cell'], '.4g')} B/cell",
+        ),
+        ("run time", _fmt(d["cost_core_hours"], ".4g", "core-hours"), d["cost_basis_short"]),
+    ]
+    for label, value, note in rows:
+        if value is None and note is None:
+            t.add_section()
+            t.add_row(f"[bold cyan]{label}[/]", "", "")
+        else:
+            t.add_row(label, value, _escape(note or ""))
+    return t
+
+
+def phases_table(d: dict[str, Any]) -> Table:
+    """The phase list with durations and step counts."""
+    t = Table(title="phases", header_style="bold")
+    for col in ("#", "kind", "name", "grid", "duration", "T", "steps"):
+        t.add_column(col, justify="right" if col in ("#", "duration", "T", "steps") else "left")
+    for i, p in enumerate(d["phases"]):
+        t.add_row(
+            str(i),
+            p["kind"],
+            p.get("name") or "",
+            " x ".join(map(str, p["grid"])) if "grid" in p else "",
+            _fmt(p.get("duration_s"), ".4g", "s") if "duration_s" in p else "",
+            _fmt(p.get("duration_T"), ".4g") if "duration_s" in p else "",
+            str(p.get("steps", "")),
+        )
+    return t
+
+
+def _prod(v: list[int]) -> int:
+    n = 1
+    for x in v:
+        n *= x
+    return n

@@ -1,0 +1,194 @@
+"""The numbers a case implies, computed before anything runs (``saltate validate``).
+
+Dimensionless groups follow Ji et al. (2014), Sec. III.A: Re_D+ = u_tau D / nu,
+Re_h+ = u_tau h / nu, Shields theta = u_tau^2 / ((s - 1) |g_y| D), dx+ = dx u_tau / nu,
+with u_tau from :mod:`saltation_cli.config.scales`. Markers per sphere follow Uhlmann (2005):
+N_L = pi/3 (12 (R/dx)^2 + 1), spacing about one cell over the surface.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from saltation_cli import cost
+from saltation_cli.config.particles import AllFixed, AllMobile
+from saltation_cli.config.phases import TIMED_KINDS
+from saltation_cli.config.resolve import ResolvedCase
+
+KAPPA = 0.41
+CONTACTS_PER_PARTICLE = 6  # a dense bed: coordination number about 6
+
+
+def markers_per_sphere(diameter: float, dx: float) -> int:
+    """Uhlmann's marker count pi/3 (12 (R/dx)^2 + 1), rounded."""
+    r = 0.5 * diameter / dx
+    return round(math.pi / 3.0 * (12.0 * r * r + 1.0))
+
+
+def velocity_scale(rc: ResolvedCase) -> tuple[float | None, str]:
+    """An estimate of the largest fluid velocity [m/s], for the CFL number and dt."""
+    case = rc.case
+    u_tau, h = rc.scales.u_tau, rc.scales.h
+    nu = case.fluid.kinematic_viscosity
+    if case.forcing.bulk_velocity is not None:
+        return 1.5 * case.forcing.bulk_velocity, "1.5 U_b"
+    if u_tau is not None and h is not None:
+        re_h = u_tau * h / nu
+        laminar = 0.5 * re_h  # parabola: u_max = f h^2 / (2 nu), the bound for a given force
+        turbulent = math.log(re_h) / KAPPA + 5.5 if re_h > 1.0 else laminar
+        return u_tau * min(laminar, turbulent), "u_tau min(Re_h+/2, ln(Re_h+)/0.41 + 5.5)"
+    if case.particles is not None:
+        m = case.particles.material
+        g = math.hypot(*case.gravity.acceleration)
+        s = m.density / case.fluid.density
+        if g > 0 and s != 1.0:
+            stokes = abs(s - 1.0) * g * m.diameter**2 / (18.0 * nu)
+            newton = math.sqrt(4.0 / 3.0 * abs(s - 1.0) * g * m.diameter / 0.44)
+            return min(stokes, newton), "sphere terminal velocity (Stokes or Newton drag)"
+        speeds = []
+        source = case.particles.source
+        for sphere in getattr(source, "spheres", []):
+            speeds.append(math.hypot(*sphere.velocity))
+        if speeds and max(speeds) > 0:
+            return max(speeds), "largest initial sphere speed"
+    return None, "no velocity scale"
+
+
+def _time_step(rc: ResolvedCase, cells: tuple[int, int, int], u_max: float | None) -> float | None:
+    num = rc.case.numerics
+    if num.dt is not None:
+        return num.dt
+    dx = min(L / n for L, n in zip(rc.case.domain.lengths, cells, strict=True))
+    viscous = num.viscous_limit * dx * dx / (6.0 * rc.case.fluid.kinematic_viscosity)
+    if u_max is None:
+        return viscous
+    return min(num.cfl * dx / u_max, viscous)
+
+
+def derive(rc: ResolvedCase) -> dict[str, Any]:
+    """Every derived quantity of a resolved case, as plain JSON-ready values."""
+    case = rc.case
+    nu = case.fluid.kinematic_viscosity
+    u_tau, h, big_t = rc.scales.u_tau, rc.scales.h, rc.scales.big_t
+    gvec = case.gravity.acceleration
+    out: dict[str, Any] = {
+        "u_tau": u_tau,
+        "u_tau_basis": rc.scales.basis,
+        "h": h,
+        "depth": rc.scales.depth,
+        "T": big_t,
+        "nu": nu,
+        "rho_f": case.fluid.density,
+        "g": math.hypot(*gvec),
+        "re_h_plus": u_tau * h / nu if u_tau and h else None,
+    }
+    dx = min(rc.spacing) if rc.spacing else None
+    out["dx"] = dx
+    out["dx_plus"] = dx * u_tau / nu if dx and u_tau else None
+    out["cells"] = {}
+    if rc.les_cells is not None:
+        out["cells"]["les"] = list(rc.les_cells)
+    if rc.dns_cells is not None:
+        out["cells"]["dns"] = list(rc.dns_cells)
+    _particles(rc, out, dx)
+    _time_and_cost(rc, out)
+    return out
+
+
+def _particles(rc: ResolvedCase, out: dict[str, Any], dx: float | None) -> None:
+    case = rc.case
+    p = case.particles
+    keys = ("D", "s", "re_d_plus", "shields", "D_over_dx", "crest_height", "solid_fraction")
+    out.update(dict.fromkeys(keys))
+    out["markers_per_sphere"] = 0
+    out["markers"] = 0
+    out["particles"] = {"total": 0, "fixed": 0, "mobile": 0}
+    if p is None:
+        return
+    nu = case.fluid.kinematic_viscosity
+    u_tau = rc.scales.u_tau
+    diameter = p.material.diameter
+    s = p.material.density / case.fluid.density
+    gy = abs(case.gravity.acceleration[1])
+    out["D"] = diameter
+    out["s"] = s
+    out["re_d_plus"] = u_tau * diameter / nu if u_tau else None
+    out["shields"] = u_tau**2 / ((s - 1.0) * gy * diameter) if u_tau and gy and s != 1 else None
+    spheres = rc.spheres
+    if spheres is not None:
+        total = len(spheres)
+        volume = float((math.pi / 6.0 * spheres.diameter**3).sum())
+        out["crest_height"] = float((spheres.position[:, 1] + spheres.diameter / 2).max())
+    else:  # the generator builds them later
+        total = p.source.count
+        volume = total * math.pi / 6.0 * diameter**3
+        out["crest_height"] = p.source.crest_height
+    out["solid_fraction"] = volume / math.prod(case.domain.lengths)
+    if rc.fixed is not None:
+        fixed = int(rc.fixed.sum())
+    elif isinstance(p.mobility, AllFixed):
+        fixed = total
+    elif isinstance(p.mobility, AllMobile):
+        fixed = 0
+    else:
+        fixed = None  # decided once the generator has built the bed
+    out["particles"] = {
+        "total": total,
+        "fixed": fixed,
+        "mobile": None if fixed is None else total - fixed,
+    }
+    if dx:
+        out["D_over_dx"] = diameter / dx
+        per = case.ibm.markers_per_sphere or markers_per_sphere(diameter, dx)
+        out["markers_per_sphere"] = per
+        out["markers"] = per * total
+
+
+def _time_and_cost(rc: ResolvedCase, out: dict[str, Any]) -> None:
+    case = rc.case
+    u_max, basis = velocity_scale(rc)
+    dns = rc.dns_cells
+    dt = _time_step(rc, dns, u_max) if dns else None
+    out["velocity_scale"] = u_max
+    out["velocity_scale_basis"] = basis
+    out["dt"] = dt
+    out["dt_basis"] = (
+        "fixed" if case.numerics.dt is not None else f"CFL {case.numerics.cfl:g} on {basis}"
+    )
+    out["cfl_estimate"] = u_max * dt / out["dx"] if (u_max and dt and out["dx"]) else None
+    big_t = rc.scales.big_t
+    out["steps_per_T"] = big_t / dt if (big_t and dt) else None
+    laden = case.particles is not None
+    phases = []
+    total_steps = 0
+    core_hours = 0.0
+    for phase in case.phases:
+        entry: dict[str, Any] = {"kind": phase.kind, "name": phase.name}
+        if phase.kind in TIMED_KINDS and dns is not None:
+            cells = rc.les_cells if phase.kind == "les_spinup" else dns
+            step = _time_step(rc, cells, u_max)
+            seconds = phase.seconds(big_t)
+            steps = math.ceil(seconds / step * (1 - 1e-12))
+            entry.update(grid=list(cells), duration_s=seconds, dt=step, steps=steps)
+            entry["duration_T"] = seconds / big_t if big_t else None
+            total_steps += steps
+            core_hours += cost.core_hours(steps * math.prod(cells), laden)
+        phases.append(entry)
+    out["phases"] = phases
+    out["total_steps"] = total_steps
+    out["cost_core_hours"] = core_hours
+    out["cost_basis"] = cost.REFERENCE_FIGURES.basis
+    out["cost_basis_short"] = cost.REFERENCE_FIGURES.label
+    particles = out["particles"]["total"]
+    out["memory_bytes"] = (
+        cost.memory_bytes(
+            dns,
+            markers=out["markers"],
+            particles=particles,
+            contacts=CONTACTS_PER_PARTICLE * particles,
+        )
+        if dns
+        else None
+    )
+    out["bytes_per_cell"] = out["memory_bytes"] / math.prod(dns) if dns else None
