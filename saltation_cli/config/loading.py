@@ -89,6 +89,13 @@ def _show(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _num(value: Any) -> str:
+    """A bound as written by a person: 8.0 → 8, 0.5 → 0.5."""
+    if isinstance(value, float) and value.is_integer():
+        return str(int(value))
+    return str(value)
+
+
 def _reason(err: dict[str, Any]) -> str:
     """Translate one pydantic error into a plain reason."""
     kind = err["type"]
@@ -102,7 +109,7 @@ def _reason(err: dict[str, Any]) -> str:
     }
     if kind in bounds:
         op, key = bounds[kind]
-        return f"must be {op} {ctx[key]}, got {_show(got)}"
+        return f"must be {op} {_num(ctx[key])}, got {_show(got)}"
     if kind == "missing":
         return "required, but missing"
     if kind == "extra_forbidden":
@@ -132,11 +139,12 @@ def _reason(err: dict[str, Any]) -> str:
         return f"must be one of {ctx.get('expected')}, got {_show(got)}"
     if kind == "union_tag_invalid":
         return (
-            f"unknown {ctx['discriminator']} {_show(ctx['tag'])}; expected one of"
+            f"unknown {ctx['discriminator'].strip(chr(39))} {_show(ctx['tag'])}; expected one of"
             f" {ctx['expected_tags']}"
         )
     if kind == "union_tag_not_found":
-        return f"missing {ctx['discriminator']} (it selects what this table is)"
+        key = ctx["discriminator"].strip(chr(39))
+        return f"missing '{key}', which selects what this table is"
     if kind == "string_pattern_mismatch":
         return f"must match {ctx['pattern']}, got {_show(got)}"
     if kind == "value_error":
