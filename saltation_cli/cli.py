@@ -72,9 +72,7 @@ def _bad_case(exc: CaseError, as_json: bool, path: Path | None) -> None:
 
 
 def _not_yet(command: str, what: str, issue: int) -> None:
-    console.err.print(
-        f"[bold]saltate {command}[/]: not available yet — {what} lands with issue #{issue}."
-    )
+    console.err.print(f"[bold]saltate {command}[/]: not available yet; {what} (issue #{issue}).")
     raise typer.Exit(EXIT_FAILURE)
 
 
@@ -136,7 +134,7 @@ def run(
         load_case(path)
     except CaseError as exc:
         _bad_case(exc, False, path)
-    _not_yet("run", "the solver and the run pipeline", 3)
+    _not_yet("run", "the flow solver that runs cases is being built", 3)
 
 
 @app.command()
@@ -144,7 +142,7 @@ def restart(
     run_dir: Annotated[Path, typer.Argument(help="run directory to continue")],
 ) -> None:
     """Continue an interrupted run from its newest valid checkpoint."""
-    _not_yet("restart", "checkpoint/restart", 6)
+    _not_yet("restart", "checkpoints and restarts come with the run pipeline", 6)
 
 
 @app.command()
@@ -153,7 +151,7 @@ def stats(
     as_json: JsonOpt = False,
 ) -> None:
     """Statistics, tables and plots of a finished run, beside the paper's values."""
-    _not_yet("stats", "the statistics and saltation analysis", 7)
+    _not_yet("stats", "statistics and saltation analysis are being built", 7)
 
 
 @app.command()
@@ -162,7 +160,7 @@ def bench(
     as_json: JsonOpt = False,
 ) -> None:
     """Measure the cost of the solver parts (ns per cell, marker or particle per step)."""
-    _not_yet("bench", "benchmarks", 3)
+    _not_yet("bench", "benchmarks come with the flow solver", 3)
 
 
 @app.command()
@@ -172,7 +170,7 @@ def verify(
     as_json: JsonOpt = False,
 ) -> None:
     """Run a named verification case against its analytic or reference value."""
-    _not_yet("verify", "verification cases", 3)
+    _not_yet("verify", "verification cases come with the flow solver", 3)
 
 
 @app.command()
@@ -181,7 +179,7 @@ def bed(
     out: Annotated[Path, typer.Option("--out", help="HDF5 file for the bed")] = Path("bed.h5"),
 ) -> None:
     """Build or import the bed of a case and report its statistics."""
-    _not_yet("bed", "the bed generator and import", 4)
+    _not_yet("bed", "the bed generator and import are being built", 4)
 
 
 def main() -> None:

@@ -1,0 +1,1 @@
+"""Fluid solver on the uniform staggered (MAC) grid."""

@@ -1,0 +1,1 @@
+"""Numba kernels (arrays in, arrays written in place), each with a plain numpy reference twin."""
