@@ -1,1 +1,1 @@
-"""Numba kernels (arrays in, arrays written in place), each with a plain numpy reference twin."""
+"""numba kernels: arrays and scalars in, arrays written in place (see README.md)."""

@@ -1,0 +1,159 @@
+"""The incompressible Navier-Stokes solver on the MAC grid: right-hand side, projection, step.
+
+Notes
+-----
+Solves :math:`\\partial_t u + \\nabla\\cdot(uu) = -\\nabla p + \\nabla\\cdot(\\nu_e(\\nabla u +
+\\nabla u^T)) + f`, :math:`\\nabla\\cdot u = 0` with second-order finite volumes (Harlow &
+Welch 1965; kinetic-energy conserving, Morinishi et al. 1998), explicit diffusion, and a
+direct pressure solver; :math:`\\nu_e = \\nu` in DNS, :math:`\\nu + \\nu_t` in LES.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from saltation_cli.fluid.poisson import PoissonSolver
+from saltation_cli.fluid.timesteppers import TIME_SCHEMES
+from saltation_cli.grid import StaggeredGrid
+from saltation_cli.kernels.halo import (
+    NEUMANN_SIGNS,
+    WALL_ZERO_SIGNS,
+    fill_scalar_halo,
+    fill_velocity_halo,
+)
+from saltation_cli.kernels.operators import (
+    centre_cfl_rate,
+    divergence_f2c,
+    momentum_rhs,
+    momentum_rhs_les,
+    subtract_gradient_c2f,
+)
+from saltation_cli.state import FlowState
+
+
+class FluidSolver:
+    """Advance a :class:`FlowState` on a :class:`StaggeredGrid`.
+
+    Parameters
+    ----------
+    grid : the grid and its boundary conditions.
+    nu : kinematic viscosity [m^2/s].
+    body_force : constant body force per unit mass (fx, fy, fz) [m/s^2].
+    bulk_velocity : if given, the streamwise bulk velocity is held at this value [m/s] by a
+        uniform correction after every step (constant flow rate); the equivalent pressure
+        gradient is recorded in ``state.pressure_gradient``.
+    closure : an LES closure from :data:`saltation_cli.fluid.les.CLOSURES`, or None (DNS).
+    closure_constant : its model constant (None: the closure's default).
+    scheme : a key of :data:`~saltation_cli.fluid.timesteppers.TIME_SCHEMES`.
+    workers : threads for the FFTs.
+    """
+
+    def __init__(
+        self,
+        grid: StaggeredGrid,
+        nu: float,
+        *,
+        body_force: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        bulk_velocity: float | None = None,
+        closure=None,
+        closure_constant: float | None = None,
+        u_tau: float | None = None,
+        scheme: str = "ab2",
+        workers: int = 1,
+        wall_method: str = "tridiagonal",
+    ) -> None:
+        if scheme not in TIME_SCHEMES:
+            raise ValueError(f"unknown time scheme {scheme!r}; known: {sorted(TIME_SCHEMES)}")
+        if bulk_velocity is not None and not grid.periodic[0]:
+            raise ValueError("a constant flow rate needs a periodic x axis")
+        self.grid = grid
+        self.nu = float(nu)
+        self.scheme = TIME_SCHEMES[scheme]
+        self.body_force = np.asarray(body_force, dtype=np.float64)
+        self.bulk_velocity = bulk_velocity
+        self.closure = closure
+        self.closure_constant = closure_constant
+        self.u_tau = u_tau
+        self.inv_h = 1.0 / np.asarray(grid.spacing)
+        self.ranges = grid.ranges()
+        self.poisson = PoissonSolver(
+            grid.cells, grid.spacing, grid.periodic, wall_method=wall_method, workers=workers
+        )
+        self._rhs = grid.new_velocity()
+        self._div = np.empty(grid.cells)
+        self._phi = grid.new_field()
+        self.nu_t = grid.new_field() if closure is not None else None
+        faces = grid.faces
+        self._y_walls = (faces[2] == 1, faces[3] == 1)  # no-slip y faces, for Van Driest
+
+    # -- pieces the time schemes call -------------------------------------------------
+    def force(self, state: FlowState) -> np.ndarray:
+        """The body force per unit mass on each component [m/s^2]."""
+        return self.body_force
+
+    def rhs(self, vel: np.ndarray) -> np.ndarray:
+        """Fill ghosts and return the explicit right-hand side h(u) (a work array)."""
+        fill_velocity_halo(vel, self.grid.faces)
+        if self.nu_t is None:
+            momentum_rhs(vel, self.nu, self.inv_h, self.ranges, self._rhs)
+        else:
+            self.closure.eddy_viscosity(
+                vel,
+                self.grid.spacing,
+                self.nu_t,
+                u_tau=self.u_tau or 0.0,
+                nu=self.nu,
+                constant=self.closure_constant,
+                walls=self._y_walls,
+            )
+            fill_scalar_halo(self.nu_t, self.grid.faces, WALL_ZERO_SIGNS)
+            momentum_rhs_les(vel, self.nu, self.nu_t, self.inv_h, self.ranges, self._rhs)
+        return self._rhs
+
+    def swap_rhs(self, state: FlowState) -> None:
+        """Keep the right-hand side just computed as the state's history (no copy)."""
+        state.rhs_old, self._rhs = self._rhs, state.rhs_old
+
+    def project(self, vel: np.ndarray, scale: float) -> np.ndarray:
+        r"""Make ``vel`` divergence-free: solve :math:`\nabla^2\phi = \nabla\cdot u / s`,
+        :math:`u \leftarrow u - s \nabla\phi`; return :math:`\phi` (with ghosts)."""
+        divergence_f2c(vel, self.inv_h, self._div)
+        self._div *= 1.0 / scale
+        inner = self._phi[1:-1, 1:-1, 1:-1]
+        inner[...] = self.poisson.solve(self._div, out=self._div)
+        fill_scalar_halo(self._phi, self.grid.faces, NEUMANN_SIGNS)
+        subtract_gradient_c2f(vel, self._phi, scale, self.inv_h, self.ranges)
+        return self._phi
+
+    # -- the step ----------------------------------------------------------------------
+    def step(self, state: FlowState, dt: float) -> None:
+        """Advance ``state`` by ``dt`` [s] with the configured scheme."""
+        self.scheme.step(self, state, dt)
+        if self.bulk_velocity is not None:
+            du = self.bulk_velocity - bulk_velocity(self.grid, state.vel)
+            r = self.ranges[0]
+            state.vel[0, r[0, 0] : r[0, 1], r[1, 0] : r[1, 1], r[2, 0] : r[2, 1]] += du
+            state.pressure_gradient = du / dt
+        fill_velocity_halo(state.vel, self.grid.faces)
+        state.clock.time += dt
+        state.clock.step += 1
+        state.clock.dt_prev = dt
+
+    def stable_dt(self, vel: np.ndarray, cfl: float, viscous_limit: float) -> float:
+        """The largest dt with CFL number ``cfl`` and within ``viscous_limit`` of the
+        explicit diffusion limit :math:`1 / (2 \\nu_e \\sum_a 1/h_a^2)`."""
+        rate = centre_cfl_rate(vel, self.inv_h)
+        nu_max = self.nu + (float(self.nu_t.max()) if self.nu_t is not None else 0.0)
+        dt_visc = viscous_limit / (2.0 * nu_max * float((self.inv_h**2).sum()))
+        return dt_visc if rate == 0.0 else min(cfl / rate, dt_visc)
+
+    def cfl(self, vel: np.ndarray, dt: float) -> float:
+        """The convective CFL number dt max(|u|/dx + |v|/dy + |w|/dz)."""
+        return float(centre_cfl_rate(vel, self.inv_h)) * dt
+
+
+def bulk_velocity(grid: StaggeredGrid, vel: np.ndarray) -> float:
+    """Volume-averaged streamwise velocity over the box [m/s]."""
+    r = grid.unknown_ranges(0)
+    block = vel[0, r[0, 0] : r[0, 1], r[1, 0] : r[1, 1], r[2, 0] : r[2, 1]]
+    return float(block.sum()) / grid.n_cells

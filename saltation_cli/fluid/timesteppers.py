@@ -1,0 +1,103 @@
+"""Time schemes in a registry: AB2 with the paper's pressure treatment, and Wray's RK3.
+
+Each scheme advances a :class:`~saltation_cli.state.FlowState` by one step with a
+:class:`~saltation_cli.fluid.navier_stokes.FluidSolver` providing the explicit right-hand
+side ``h = -div(uu) + div(nu (grad u + grad u^T))`` and the projection.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Protocol
+
+from saltation_cli.kernels.operators import axpy_update
+
+if TYPE_CHECKING:
+    from saltation_cli.fluid.navier_stokes import FluidSolver
+    from saltation_cli.state import FlowState
+
+
+class TimeScheme(Protocol):
+    """What every entry of :data:`TIME_SCHEMES` provides."""
+
+    name: str
+    pressure_solves: int
+
+    def step(self, solver: FluidSolver, state: FlowState, dt: float) -> None: ...
+
+
+class AB2:
+    r"""Adams-Bashforth 2 with the pressure treatment of the paper's Eq. (1).
+
+    Notes
+    -----
+    Ji et al. (2014), Eqs. (1)-(2):
+
+    .. math::
+        u^{n+1} = u^n + \delta t \left(\tfrac32 h^n - \tfrac12 h^{n-1}
+                  - \tfrac32 \nabla p^n + \tfrac12 \nabla p^{n-1} + f\right),
+        \qquad \nabla\cdot u^{n+1} = 0.
+
+    With :math:`u^* = u^n + \delta t(\tfrac32 h^n - \tfrac12 h^{n-1} + f)`, the projection
+    :math:`\nabla^2 \phi = \nabla\cdot u^* / \delta t`, :math:`u^{n+1} = u^* - \delta t
+    \nabla\phi` is that scheme exactly, :math:`\phi` being the extrapolated pressure
+    :math:`\tfrac32 p^n - \tfrac12 p^{n-1}`; the pressure itself is recovered as
+    :math:`p^n = (\phi - b\,p^{n-1}) / a`. For a variable step
+    :math:`r = \delta t / \delta t_{old}`: :math:`a = 1 + r/2`, :math:`b = -r/2`. The first
+    step is explicit Euler (:math:`a = 1, b = 0`).
+    """
+
+    name = "ab2"
+    pressure_solves = 1
+
+    def step(self, solver: FluidSolver, state: FlowState, dt: float) -> None:
+        h = solver.rhs(state.vel)
+        if state.has_history:
+            r = dt / state.clock.dt_prev
+            a, b = 1.0 + 0.5 * r, -0.5 * r
+        else:
+            a, b = 1.0, 0.0
+        axpy_update(state.vel, dt, a, h, b, state.rhs_old, solver.force(state), solver.ranges)
+        phi = solver.project(state.vel, dt)
+        if state.has_history:
+            state.p *= -b / a
+            state.p += phi / a
+        else:
+            state.p[...] = phi
+        solver.swap_rhs(state)
+        state.has_history = True
+
+
+class RK3:
+    r"""Low-storage third-order Runge-Kutta of Wray (1990), explicit in every term.
+
+    Notes
+    -----
+    Three stages :math:`k = 1, 2, 3` with :math:`\gamma = (8/15, 5/12, 3/4)`,
+    :math:`\zeta = (0, -17/60, -5/12)`, :math:`\alpha_k = \gamma_k + \zeta_k`:
+
+    .. math::
+        u^* = u^{k-1} + \delta t (\gamma_k h^{k-1} + \zeta_k h^{k-2} + \alpha_k f),\qquad
+        u^k = u^* - \alpha_k \delta t \nabla\phi_k,\quad \nabla\cdot u^k = 0.
+
+    The pressure reported is that of the last stage. Three pressure solves a step.
+    """
+
+    name = "rk3"
+    pressure_solves = 3
+    gamma = (8.0 / 15.0, 5.0 / 12.0, 3.0 / 4.0)
+    zeta = (0.0, -17.0 / 60.0, -5.0 / 12.0)
+
+    def step(self, solver: FluidSolver, state: FlowState, dt: float) -> None:
+        phi = None
+        for g, z in zip(self.gamma, self.zeta, strict=True):
+            alpha = g + z
+            h = solver.rhs(state.vel)
+            force = alpha * solver.force(state)
+            axpy_update(state.vel, dt, g, h, z, state.rhs_old, force, solver.ranges)
+            phi = solver.project(state.vel, alpha * dt)
+            solver.swap_rhs(state)
+        state.p[...] = phi
+        state.has_history = False  # RK3 needs no history across steps
+
+
+TIME_SCHEMES: dict[str, TimeScheme] = {"ab2": AB2(), "rk3": RK3()}

@@ -1,0 +1,70 @@
+"""Ghost-layer fill for periodic pairs and walls: the one routine a distributed run replaces.
+
+Not a numba kernel on purpose: it touches only the six boundary planes (O(n^2) of the O(n^3)
+work of a step), and numpy slice copies do that at memory speed.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
+
+PERIODIC, NO_SLIP, FREE_SLIP = 0, 1, 2  # face codes
+NEUMANN_SIGNS = (1.0, 1.0, 1.0)  # pressure: zero normal gradient on every wall
+WALL_ZERO_SIGNS = (1.0, -1.0, 1.0)  # eddy viscosity: zero on no-slip walls
+
+
+def _plane(axis: int, index: int) -> tuple:
+    """Index tuple selecting plane ``index`` along ``axis`` of a 3-D field."""
+    sel = [slice(None)] * 3
+    sel[axis] = index
+    return tuple(sel)
+
+
+def fill_scalar_halo(field: np.ndarray, faces: tuple[int, ...], wall_sign: tuple[float, ...]):
+    """Fill the ghosts of a cell-centred field (shape n + 2 along every axis).
+
+    Periodic axis: ghost 0 = cell n, ghost n+1 = cell 1. Wall face: ghost = sign x interior,
+    where ``wall_sign[code]`` gives the sign for each face code (e.g. +1 for a Neumann
+    pressure, -1 for a quantity that vanishes on a no-slip wall).
+    """
+    for axis in range(3):
+        n = field.shape[axis] - 2
+        low, high = faces[2 * axis], faces[2 * axis + 1]
+        if low == PERIODIC:
+            field[_plane(axis, 0)] = field[_plane(axis, n)]
+            field[_plane(axis, n + 1)] = field[_plane(axis, 1)]
+            continue
+        field[_plane(axis, 0)] = wall_sign[low] * field[_plane(axis, 1)]
+        field[_plane(axis, n + 1)] = wall_sign[high] * field[_plane(axis, n)]
+
+
+_TANGENTIAL_SIGN = WALL_ZERO_SIGNS  # no-slip: -interior, free-slip: +interior
+
+
+def fill_velocity_halo(vel: np.ndarray, faces: tuple[int, ...]) -> None:
+    """Fill the ghosts of the staggered velocity ``vel`` (3, nx+2, ny+2, nz+2) in place.
+
+    Periodic axis: copies (face n is face 0). Wall, normal component: zero on the wall faces
+    0 and n, ghost n+1 = -(face n-1). Wall, tangential components: mirrored ghosts, -interior
+    (no-slip: zero at the wall) or +interior (free-slip: zero normal gradient).
+    Axes are filled in order x, y, z over the whole extent of the others, so edge and corner
+    ghosts are consistent.
+    """
+    for axis in range(3):
+        low, high = faces[2 * axis], faces[2 * axis + 1]
+        for c in range(3):
+            f = vel[c]
+            n = f.shape[axis] - 2
+            if low == PERIODIC:
+                f[_plane(axis, 0)] = f[_plane(axis, n)]
+                f[_plane(axis, n + 1)] = f[_plane(axis, 1)]
+            elif c == axis:
+                f[_plane(axis, 0)] = 0.0
+                f[_plane(axis, n)] = 0.0
+                f[_plane(axis, n + 1)] = -f[_plane(axis, n - 1)]
+            else:
+                f[_plane(axis, 0)] = _TANGENTIAL_SIGN[low] * f[_plane(axis, 1)]
+                f[_plane(axis, n + 1)] = _TANGENTIAL_SIGN[high] * f[_plane(axis, n)]
