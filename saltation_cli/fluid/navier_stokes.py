@@ -15,14 +15,10 @@ import numpy as np
 from saltation_cli.fluid.poisson import PoissonSolver
 from saltation_cli.fluid.timesteppers import TIME_SCHEMES
 from saltation_cli.grid import StaggeredGrid
-from saltation_cli.kernels.halo import (
-    NEUMANN_SIGNS,
-    WALL_ZERO_SIGNS,
-    fill_scalar_halo,
-    fill_velocity_halo,
-)
+from saltation_cli.kernels.halo import WALL_ZERO_SIGNS, fill_scalar_halo, fill_velocity_halo
 from saltation_cli.kernels.operators import (
     centre_cfl_rate,
+    combine_pressure,
     divergence_f2c,
     momentum_rhs,
     momentum_rhs_les,
@@ -76,12 +72,12 @@ class FluidSolver:
         self.u_tau = u_tau
         self.inv_h = 1.0 / np.asarray(grid.spacing)
         self.ranges = grid.ranges()
+        self.wrap = grid.wrap()
         self.poisson = PoissonSolver(
             grid.cells, grid.spacing, grid.periodic, wall_method=wall_method, workers=workers
         )
         self._rhs = grid.new_velocity()
-        self._div = np.empty(grid.cells)
-        self._phi = grid.new_field()
+        self._phi = np.empty(grid.cells)  # divergence, then (in place) the potential
         self.nu_t = grid.new_field() if closure is not None else None
         faces = grid.faces
         self._y_walls = (faces[2] == 1, faces[3] == 1)  # no-slip y faces, for Van Driest
@@ -116,14 +112,19 @@ class FluidSolver:
 
     def project(self, vel: np.ndarray, scale: float) -> np.ndarray:
         r"""Make ``vel`` divergence-free: solve :math:`\nabla^2\phi = \nabla\cdot u / s`,
-        :math:`u \leftarrow u - s \nabla\phi`; return :math:`\phi` (with ghosts)."""
-        divergence_f2c(vel, self.inv_h, self._div)
-        self._div *= 1.0 / scale
-        inner = self._phi[1:-1, 1:-1, 1:-1]
-        inner[...] = self.poisson.solve(self._div, out=self._div)
-        fill_scalar_halo(self._phi, self.grid.faces, NEUMANN_SIGNS)
+        :math:`u \leftarrow u - s \nabla\phi`; return :math:`\phi` (interior cells).
+
+        ``vel`` needs no ghosts: the divergence wraps periodic axes itself, and the wall
+        faces hold zero normal velocity.
+        """
+        divergence_f2c(vel, self.inv_h, 1.0 / scale, self.wrap, self._phi)
+        self.poisson.solve(self._phi, out=self._phi)
         subtract_gradient_c2f(vel, self._phi, scale, self.inv_h, self.ranges)
         return self._phi
+
+    def set_pressure(self, state: FlowState, phi: np.ndarray, a: float, b: float) -> None:
+        """p <- (phi - b p) / a in the interior, then fill the pressure ghosts."""
+        combine_pressure(state.p, phi, a, b)
 
     # -- the step ----------------------------------------------------------------------
     def step(self, state: FlowState, dt: float) -> None:
@@ -134,7 +135,6 @@ class FluidSolver:
             r = self.ranges[0]
             state.vel[0, r[0, 0] : r[0, 1], r[1, 0] : r[1, 1], r[2, 0] : r[2, 1]] += du
             state.pressure_gradient = du / dt
-        fill_velocity_halo(state.vel, self.grid.faces)
         state.clock.time += dt
         state.clock.step += 1
         state.clock.dt_prev = dt

@@ -58,11 +58,7 @@ class AB2:
             a, b = 1.0, 0.0
         axpy_update(state.vel, dt, a, h, b, state.rhs_old, solver.force(state), solver.ranges)
         phi = solver.project(state.vel, dt)
-        if state.has_history:
-            state.p *= -b / a
-            state.p += phi / a
-        else:
-            state.p[...] = phi
+        solver.set_pressure(state, phi, a, b)
         solver.swap_rhs(state)
         state.has_history = True
 
@@ -96,7 +92,7 @@ class RK3:
             axpy_update(state.vel, dt, g, h, z, state.rhs_old, force, solver.ranges)
             phi = solver.project(state.vel, alpha * dt)
             solver.swap_rhs(state)
-        state.p[...] = phi
+        solver.set_pressure(state, phi, 1.0, 0.0)
         state.has_history = False  # RK3 needs no history across steps
 
 

@@ -128,35 +128,71 @@ def momentum_rhs_les(vel, nu, nu_t, inv_h, rng, out):
 
 
 @njit(cache=True, parallel=True)
-def divergence_f2c(vel, inv_h, out):
-    """Write out[i,j,k] = div(u) at interior cell centres (shape n, no ghosts)."""
+def divergence_f2c(vel, inv_h, scale, wrap, out):
+    """Write out[i-1, j-1, k-1] = scale * div(u) at interior cell centres (no ghosts).
+
+    Reads no ghost: the low face of the first cell is face 0, or face n on a periodic axis
+    (``wrap[a]`` = n_a if axis a is periodic, else 0), so stale ghosts do not matter.
+    """
     nx, ny, nz = out.shape
     u = vel[0]
     v = vel[1]
     w = vel[2]
+    sx, sy, sz = scale * inv_h[0], scale * inv_h[1], scale * inv_h[2]
     for i in prange(1, nx + 1):
+        im = i - 1 if i > 1 else wrap[0]
         for j in range(1, ny + 1):
+            jm = j - 1 if j > 1 else wrap[1]
             for k in range(1, nz + 1):
+                km = k - 1 if k > 1 else wrap[2]
                 out[i - 1, j - 1, k - 1] = (
-                    (u[i, j, k] - u[i - 1, j, k]) * inv_h[0]
-                    + (v[i, j, k] - v[i, j - 1, k]) * inv_h[1]
-                    + (w[i, j, k] - w[i, j, k - 1]) * inv_h[2]
+                    (u[i, j, k] - u[im, j, k]) * sx
+                    + (v[i, j, k] - v[i, jm, k]) * sy
+                    + (w[i, j, k] - w[i, j, km]) * sz
                 )
 
 
 @njit(cache=True, parallel=True)
 def subtract_gradient_c2f(vel, phi, scale, inv_h, rng):
-    """vel[c] -= scale * grad_c(phi) at the unknown faces; ``phi`` carries ghosts."""
-    for c in range(3):
-        ox = 1 if c == 0 else 0
-        oy = 1 if c == 1 else 0
-        oz = 1 if c == 2 else 0
-        s = scale * inv_h[c]
-        f = vel[c]
-        for i in prange(rng[c, 0, 0], rng[c, 0, 1]):
-            for j in range(rng[c, 1, 0], rng[c, 1, 1]):
-                for k in range(rng[c, 2, 0], rng[c, 2, 1]):
-                    f[i, j, k] -= s * (phi[i + ox, j + oy, k + oz] - phi[i, j, k])
+    """vel[c] -= scale * grad_c(phi) at the unknown faces.
+
+    ``phi`` is interior-only (shape n): stored cell i is phi[i - 1]. Beyond the last face
+    of a periodic axis the cell wraps to the first; wall faces are not unknowns.
+    """
+    nx, ny, nz = phi.shape
+    u = vel[0]
+    v = vel[1]
+    w = vel[2]
+    sx, sy, sz = scale * inv_h[0], scale * inv_h[1], scale * inv_h[2]
+    for i in prange(rng[0, 0, 0], rng[0, 0, 1]):
+        ip = i % nx
+        for j in range(rng[0, 1, 0], rng[0, 1, 1]):
+            for k in range(rng[0, 2, 0], rng[0, 2, 1]):
+                u[i, j, k] -= sx * (phi[ip, j - 1, k - 1] - phi[i - 1, j - 1, k - 1])
+    for i in prange(rng[1, 0, 0], rng[1, 0, 1]):
+        for j in range(rng[1, 1, 0], rng[1, 1, 1]):
+            jp = j % ny
+            for k in range(rng[1, 2, 0], rng[1, 2, 1]):
+                v[i, j, k] -= sy * (phi[i - 1, jp, k - 1] - phi[i - 1, j - 1, k - 1])
+    khi = rng[2, 2, 1]
+    kmain = min(khi, nz)  # faces 1..nz-1 have their upper cell inside
+    for i in prange(rng[2, 0, 0], rng[2, 0, 1]):
+        for j in range(rng[2, 1, 0], rng[2, 1, 1]):
+            for k in range(rng[2, 2, 0], kmain):
+                w[i, j, k] -= sz * (phi[i - 1, j - 1, k] - phi[i - 1, j - 1, k - 1])
+            if khi > nz:  # periodic: face nz sits between cell nz and cell 1
+                w[i, j, nz] -= sz * (phi[i - 1, j - 1, 0] - phi[i - 1, j - 1, nz - 1])
+
+
+@njit(cache=True, parallel=True)
+def combine_pressure(p, phi, a, b):
+    """p <- (phi - b p) / a at interior centres (p with ghosts, phi interior-only)."""
+    nx, ny, nz = phi.shape
+    ia = 1.0 / a
+    for i in prange(nx):
+        for j in range(ny):
+            for k in range(nz):
+                p[i + 1, j + 1, k + 1] = (phi[i, j, k] - b * p[i + 1, j + 1, k + 1]) * ia
 
 
 @njit(cache=True, parallel=True)

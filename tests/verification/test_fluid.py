@@ -29,7 +29,7 @@ def random_state(grid: StaggeredGrid, seed: int = 0) -> FlowState:
 
 def max_div_ratio(grid: StaggeredGrid, vel: np.ndarray) -> float:
     div = np.zeros(grid.cells)
-    divergence_f2c(vel, 1.0 / np.asarray(grid.spacing), div)
+    divergence_f2c(vel, 1.0 / np.asarray(grid.spacing), 1.0, grid.wrap(), div)
     return float(np.abs(div).max() * min(grid.spacing) / np.abs(vel).max())
 
 
@@ -40,6 +40,19 @@ def test_projection_is_divergence_free_to_round_off(faces):
     solver = FluidSolver(grid, 1.0e-3)
     assert max_div_ratio(grid, state.vel) > 1.0
     solver.project(state.vel, 1.0e-3)
+    fill_velocity_halo(state.vel, grid.faces)
+    assert max_div_ratio(grid, state.vel) < 1e-12
+
+
+@pytest.mark.parametrize("scheme", ["ab2", "rk3"])
+@pytest.mark.parametrize("faces", [PERIODIC_BOX, OPEN_CHANNEL, MIXED])
+def test_a_full_step_leaves_the_field_divergence_free(faces, scheme):
+    grid = StaggeredGrid((16, 12, 10), (1.0, 0.8, 0.6), faces)
+    state = random_state(grid, seed=2)
+    solver = FluidSolver(grid, 1.0e-2, body_force=(0.3, 0.1, 0.0), scheme=scheme)
+    solver.project(state.vel, 1.0)
+    for _ in range(3):
+        solver.step(state, 1.0e-3)
     fill_velocity_halo(state.vel, grid.faces)
     assert max_div_ratio(grid, state.vel) < 1e-12
 

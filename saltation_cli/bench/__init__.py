@@ -1,0 +1,1 @@
+"""Benchmarks behind ``saltate bench``: measured cost per cell, marker or particle."""
