@@ -123,18 +123,80 @@ def run(
         Path | None,
         typer.Argument(help="TOML case file; the embedded demo case when omitted"),
     ] = None,
-    output: Annotated[Path | None, typer.Option("--output", "-o", help="run directory")] = None,
+    output: Annotated[
+        Path | None, typer.Option("--output", "-o", help="run directory (default: runs/NAME-TIME)")
+    ] = None,
+    threads: Annotated[
+        int | None, typer.Option("--threads", help="threads (default: [run] threads; 0 all)")
+    ] = None,
 ) -> None:
     """Run a case through its phases (the embedded demo case without an argument)."""
     from saltation_cli.config.resolve import load_case
     from saltation_cli.embedded import default_case
+    from saltation_cli.io.run_directory import RunDirectoryError, default_run_dir
+    from saltation_cli.phases.pipeline import NotAvailable
 
     path = case or default_case()
     try:
-        load_case(path)
+        rc = load_case(path)
     except CaseError as exc:
         _bad_case(exc, False, path)
-    _not_yet("run", "the flow solver that runs cases is being built", 3)
+    console.print_problems(rc.warnings)
+    n_threads = _set_threads(threads if threads is not None else rc.case.run.threads)
+    target = (
+        output
+        or (Path(rc.case.output.directory) if rc.case.output.directory else None)
+        or default_run_dir(rc.case.case.name)
+    )
+    try:
+        _run_into(rc, path, target, n_threads)
+    except RunDirectoryError as exc:
+        console.err.print(f"[bold red]error[/]: {exc}")
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+    except NotAvailable as exc:
+        console.err.print(f"[bold]saltate run[/]: not available yet: {exc}.")
+        raise typer.Exit(EXIT_FAILURE) from None
+
+
+def _set_threads(requested: int) -> int:
+    import numba
+
+    n = (
+        numba.config.NUMBA_NUM_THREADS
+        if requested == 0
+        else min(requested, numba.config.NUMBA_NUM_THREADS)
+    )
+    numba.set_num_threads(n)
+    return n
+
+
+def _run_into(rc, case_path: Path, target: Path, threads: int) -> None:
+    from saltation_cli.io.run_directory import RunDirectory
+    from saltation_cli.phases.pipeline import NotAvailable, run_case
+    from saltation_cli.simulation import RunFailure
+
+    # refuse what cannot run before the run directory is made
+    if rc.case.particles is not None or any(p.kind != "simulate" for p in rc.case.phases):
+        run_case_check = NotAvailable
+        raise run_case_check(
+            "this version runs single-phase cases made of 'simulate' phases; the particle"
+            " pipeline (bed, les_spinup, interpolate, dns_develop, statistics, release) is"
+            " being built (issues #5, #6)"
+        )
+    run_dir = RunDirectory.create(
+        target, case_path.read_text(encoding="utf-8"), rc.case.case.name, threads
+    )
+    console.err.print(f"saltate run: case '{rc.case.case.name}' into {run_dir.path}")
+    try:
+        run_case(rc, run_dir, threads, console.ProgressLines(rc.scales.big_t))
+    except RunFailure as exc:
+        run_dir.manifest["status"] = "failed"
+        run_dir.manifest["failure"] = str(exc)
+        run_dir.write_manifest()
+        run_dir.log(f"failed: {exc}")
+        console.err.print(f"[bold red]run failed[/]: {exc}")
+        raise typer.Exit(EXIT_FAILURE) from None
+    console.err.print(f"[green]finished[/]: {run_dir.path}")
 
 
 @app.command()
@@ -156,21 +218,94 @@ def stats(
 
 @app.command()
 def bench(
-    target: Annotated[str, typer.Argument(help="what to measure: fluid, dem or ibm")],
+    target: Annotated[str, typer.Argument(help="what to measure: fluid (dem, ibm to come)")],
+    grid: Annotated[str, typer.Option("--grid", help="cells NXxNYxNZ")] = "128x64x64",
+    steps: Annotated[int, typer.Option("--steps", min=1, help="timed steps")] = 10,
+    scheme: Annotated[str, typer.Option("--scheme", help="ab2 or rk3")] = "ab2",
+    threads: Annotated[int, typer.Option("--threads", min=0, help="threads; 0 all")] = 0,
     as_json: JsonOpt = False,
 ) -> None:
-    """Measure the cost of the solver parts (ns per cell, marker or particle per step)."""
-    _not_yet("bench", "benchmarks come with the flow solver", 3)
+    """Measure the cost of the solver parts (ns per cell per step, bytes per cell)."""
+    if target != "fluid":
+        _not_yet(f"bench {target}", "the particle benchmarks come with the DEM and the IBM", 4)
+    try:
+        cells = tuple(int(n) for n in grid.lower().split("x"))
+        if len(cells) != 3 or min(cells) < 2:
+            raise ValueError
+    except ValueError:
+        console.err.print(f"[bold red]error[/]: --grid: expected NXxNYxNZ, got {grid!r}")
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+    if scheme not in ("ab2", "rk3"):
+        console.err.print(f"[bold red]error[/]: --scheme: expected ab2 or rk3, got {scheme!r}")
+        raise typer.Exit(EXIT_BAD_INPUT)
+    from saltation_cli.bench.fluid import run_fluid_bench
+
+    n = _set_threads(threads)
+    result = run_fluid_bench(cells, steps, scheme, n)
+    if as_json:
+        _emit_json(result.as_dict())
+        return
+    console.out.print(
+        f"fluid {scheme} {'x'.join(map(str, cells))} on {n} thread(s):"
+        f" {result.ns_per_cell_step:.1f} ns/cell/step"
+        f" (pressure solve {result.ns_per_cell_pressure_solve:.1f} ns/cell,"
+        f" right-hand side {result.ns_per_cell_rhs:.1f} ns/cell),"
+        f" {result.bytes_per_cell:.0f} bytes/cell peak RSS"
+    )
 
 
 @app.command()
 def verify(
     name: Annotated[str | None, typer.Argument(help="verification case")] = None,
     list_cases: Annotated[bool, typer.Option("--list", help="list the cases")] = False,
+    output: Annotated[
+        Path | None, typer.Option("--output", "-o", help="run directory of the case")
+    ] = None,
+    threads: Annotated[int, typer.Option("--threads", min=0, help="threads; 0 all")] = 0,
     as_json: JsonOpt = False,
 ) -> None:
     """Run a named verification case against its analytic or reference value."""
-    _not_yet("verify", "verification cases come with the flow solver", 3)
+    from saltation_cli.verify.cases import VERIFY_CASES
+
+    if list_cases or name is None:
+        if as_json:
+            _emit_json(
+                {k: {"summary": c.summary, "minutes": c.minutes} for k, c in VERIFY_CASES.items()}
+            )
+            return
+        for key, c in VERIFY_CASES.items():
+            console.out.print(f"{key:24s} {c.summary} (about {c.minutes:g} min on 2 cores)")
+        return
+    if name not in VERIFY_CASES:
+        console.err.print(
+            f"[bold red]error[/]: unknown verification case {name!r}; known:"
+            f" {', '.join(VERIFY_CASES)}"
+        )
+        raise typer.Exit(EXIT_BAD_INPUT)
+    import tempfile
+
+    n = _set_threads(threads)
+    out = output or Path(tempfile.mkdtemp(prefix=f"saltate-verify-{name}-"))
+    results = VERIFY_CASES[name].run(out, n)
+    passed = all(r.passed for r in results)
+    if as_json:
+        _emit_json(
+            {
+                "case": name,
+                "run_dir": str(out),
+                "passed": passed,
+                "results": [r.as_dict() for r in results],
+            }
+        )
+    else:
+        for r in results:
+            mark = "[green]pass[/]" if r.passed else "[bold red]FAIL[/]"
+            console.out.print(
+                f"{mark} {r.case}: {r.quantity}: measured {r.measured:.5g}, reference"
+                f" {r.reference:.5g}, error {r.error:.3g} (tolerance {r.tolerance:g})"
+            )
+        console.out.print(f"run directory: {out}")
+    raise typer.Exit(EXIT_OK if passed else EXIT_FAILURE)
 
 
 @app.command()

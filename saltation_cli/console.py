@@ -136,3 +136,38 @@ def _prod(v: list[int]) -> int:
     for x in v:
         n *= x
     return n
+
+
+class ProgressLines:
+    """Progress of a long run as plain lines, at most one every ``interval`` seconds.
+
+    Shows phase, t/T (or t), step, steps/s, ETA of the phase and CFL.
+    """
+
+    def __init__(self, big_t: float | None, interval: float = 2.0, console: Console = err):
+        import time
+
+        self._clock = time.monotonic
+        self.big_t = big_t
+        self.interval = interval
+        self.console = console
+        self._last = self._clock()
+        self._phase = None
+        self._phase_wall = self._last
+
+    def __call__(self, label, n, t, dt, cfl, t0, t_end) -> None:
+        now = self._clock()
+        if label != self._phase:
+            self._phase, self._phase_wall = label, now
+        if now - self._last < self.interval and t < t_end:
+            return
+        self._last = now
+        elapsed = now - self._phase_wall
+        rate = n / elapsed if elapsed > 0 else 0.0
+        frac = (t - t0) / (t_end - t0) if t_end > t0 else 1.0
+        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+        when = f"t/T {t / self.big_t:8.3f}" if self.big_t else f"t {t:10.4g} s"
+        self.console.print(
+            f"[cyan]{label}[/] {when}  step {n:7d}  {rate:7.1f} steps/s  ETA {eta:6.0f} s"
+            f"  dt {dt:.3g}  CFL {cfl:.3f}"
+        )

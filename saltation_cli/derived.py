@@ -55,12 +55,18 @@ def velocity_scale(rc: ResolvedCase) -> tuple[float | None, str]:
     return None, "no velocity scale"
 
 
+def viscous_dt_limit(spacing, nu: float) -> float:
+    """The explicit (Euler) diffusion limit 1 / (2 nu sum 1/h^2) [s]."""
+    return 1.0 / (2.0 * nu * sum(1.0 / h**2 for h in spacing))
+
+
 def _time_step(rc: ResolvedCase, cells: tuple[int, int, int], u_max: float | None) -> float | None:
     num = rc.case.numerics
     if num.dt is not None:
         return num.dt
-    dx = min(L / n for L, n in zip(rc.case.domain.lengths, cells, strict=True))
-    viscous = num.viscous_limit * dx * dx / (6.0 * rc.case.fluid.kinematic_viscosity)
+    spacing = [L / n for L, n in zip(rc.case.domain.lengths, cells, strict=True)]
+    dx = min(spacing)
+    viscous = num.viscous_limit * viscous_dt_limit(spacing, rc.case.fluid.kinematic_viscosity)
     if u_max is None:
         return viscous
     return min(num.cfl * dx / u_max, viscous)

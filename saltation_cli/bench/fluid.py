@@ -54,8 +54,9 @@ def run_fluid_bench(
     faces = (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
     lengths = (2.0 * np.pi, 2.0, np.pi)
     grid = StaggeredGrid(tuple(cells), lengths, faces)
-    solver = FluidSolver(grid, 1.0 / 3000.0, body_force=(1.0e-3, 0.0, 0.0), scheme=scheme,
-                         workers=threads)  # fmt: skip
+    solver = FluidSolver(
+        grid, 1.0 / 3000.0, body_force=(1.0e-3, 0.0, 0.0), scheme=scheme, workers=threads
+    )
     state = FlowState.zeros(grid)
     yc = grid.centres(1)
     state.vel[0] = (1.5 * yc * (2.0 - yc))[None, :, None]

@@ -11,6 +11,7 @@ from saltation_cli.config.forcing import Forcing
 from saltation_cli.config.gravity import Gravity
 from saltation_cli.config.grid import Grid
 from saltation_cli.config.ibm import IBM
+from saltation_cli.config.initial import Initial
 from saltation_cli.config.les import LES
 from saltation_cli.config.numerics import Numerics
 from saltation_cli.config.output import Output
@@ -43,6 +44,7 @@ class Case(StrictModel):
     ibm: IBM = Field(default_factory=IBM, description="immersed boundary method")
     les: LES = Field(default_factory=LES, description="LES closure")
     numerics: Numerics = Field(description="time integration")
+    initial: Initial = Field(default_factory=Initial, description="initial flow field")
     phases: list[Phase] = Field(min_length=1, description="what the run does, in order")
     output: Output = Field(default_factory=Output, description="run directory and schedules")
     run: Run = Field(default_factory=Run, description="seed and threads")

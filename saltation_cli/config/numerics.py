@@ -30,8 +30,11 @@ class Numerics(StrictModel):
     viscous_limit: float = Field(
         0.5,
         gt=0.0,
-        le=1.0,
-        description="fraction of the explicit viscous stability limit dx^2/(6 nu) allowed [-]",
+        le=1.25,
+        description=(
+            "fraction of the explicit (Euler) diffusion limit 1/(2 nu sum 1/h^2) allowed [-];"
+            " AB2 is stable up to 0.5, RK3 up to 1.25"
+        ),
     )
     dem_steps_per_contact: int = Field(
         20, ge=20, description="DEM sub-steps resolving one contact duration [-], at least 20"

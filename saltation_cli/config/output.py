@@ -26,3 +26,7 @@ class Output(StrictModel):
     statistics: Schedule | None = Field(
         None, description="statistics samples during statistics phases"
     )
+    diagnostics: Schedule = Field(
+        default_factory=lambda: Schedule(every_steps=10),
+        description="rows of diagnostics.csv (divergence, CFL, energy, bulk velocity, wall stress)",
+    )

@@ -353,7 +353,7 @@ def _check_units_of_T(case: Case, scales: FlowScales, found: _Findings) -> None:
     for i, phase in enumerate(case.phases):
         if getattr(phase, "duration_T", None) is not None:
             found.error(f"phases[{i}].duration_T", why)
-    for name in ("checkpoint", "fields", "particles", "statistics"):
+    for name in ("checkpoint", "fields", "particles", "statistics", "diagnostics"):
         schedule = getattr(case.output, name)
         if schedule is not None and schedule.uses_T:
             found.error(f"output.{name}.every_T", why)
@@ -373,13 +373,13 @@ def _check_ibm_and_numerics(case: Case, out: ResolvedCase, found: _Findings) -> 
         )
     dt = case.numerics.dt
     if dt is not None and out.dns_cells is not None:
-        dx = min(out.spacing)
-        limit = dx * dx / (6.0 * case.fluid.kinematic_viscosity)
+        nu = case.fluid.kinematic_viscosity
+        limit = 1.0 / (2.0 * nu * sum(1.0 / h**2 for h in out.spacing))
         if dt > case.numerics.viscous_limit * limit:
             found.warn(
                 "numerics.dt",
                 f"dt = {dt:g} s exceeds {case.numerics.viscous_limit:g} x the explicit viscous"
-                f" limit dx^2/(6 nu) = {limit:.3g} s: diffusion may be unstable",
+                f" limit 1/(2 nu sum 1/h^2) = {limit:.3g} s: diffusion may be unstable",
             )
 
 

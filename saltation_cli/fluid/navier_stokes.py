@@ -78,9 +78,16 @@ class FluidSolver:
         )
         self._rhs = grid.new_velocity()
         self._phi = np.empty(grid.cells)  # divergence, then (in place) the potential
-        self.nu_t = grid.new_field() if closure is not None else None
+        self._nu_t = grid.new_field() if closure is not None else None
+        self.nu_t = self._nu_t
         faces = grid.faces
         self._y_walls = (faces[2] == 1, faces[3] == 1)  # no-slip y faces, for Van Driest
+
+    def set_les(self, enabled: bool) -> None:
+        """Switch the LES closure on or off (a solver built without one stays DNS)."""
+        if enabled and self._nu_t is None:
+            raise ValueError("this solver was built without an LES closure")
+        self.nu_t = self._nu_t if enabled else None
 
     # -- pieces the time schemes call -------------------------------------------------
     def force(self, state: FlowState) -> np.ndarray:

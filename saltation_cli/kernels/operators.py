@@ -239,7 +239,11 @@ def centre_cfl_rate(vel, inv_h):
                     + abs(vel[1, i, j, k] + vel[1, i, j - 1, k]) * inv_h[1]
                     + abs(vel[2, i, j, k] + vel[2, i, j, k - 1]) * inv_h[2]
                 ) * 0.5
-                if r > m:
+                if not r <= m:  # also takes a NaN, so a blow-up shows in the result
                     m = r
         partial[i - 1] = m
-    return partial.max()
+    worst = 0.0
+    for i in range(nx):
+        if not partial[i] <= worst:
+            worst = partial[i]
+    return worst

@@ -39,9 +39,11 @@ def convection_reference(vel: np.ndarray, h: tuple[float, float, float]) -> np.n
             ud = vel[d]
             flux_p = 0.5 * (_s(ud) + _s(ud, *ec)) * 0.5 * (_s(uc) + _s(uc, *ed))
             flux_m = (
-                0.5 * (_s(ud, *_neg(ed)) + _s(ud, *_add(ec, _neg(ed))))
-                * 0.5 * (_s(uc, *_neg(ed)) + _s(uc))
-            )  # fmt: skip
+                0.5
+                * (_s(ud, *_neg(ed)) + _s(ud, *_add(ec, _neg(ed))))
+                * 0.5
+                * (_s(uc, *_neg(ed)) + _s(uc))
+            )
             total = total + (flux_p - flux_m) / h[d]
         out.append(total)
     return np.stack(out)

@@ -40,8 +40,7 @@ def test_schema_command_prints_the_schema():
     [
         (["restart", "somewhere"], 6),
         (["stats", "somewhere"], 7),
-        (["bench", "fluid"], 3),
-        (["verify", "channel180"], 3),
+        (["bench", "dem"], 4),
     ],
 )
 def test_commands_still_to_come_say_so(args, issue):
@@ -55,6 +54,7 @@ def test_run_without_a_case_checks_the_embedded_demo(tmp_path, monkeypatch):
     result = runner.invoke(app, ["run"])
     assert "error" not in result.output.lower()
     assert result.exit_code == 1 and "not available yet" in result.output
+    assert not (tmp_path / "runs").exists()
 
 
 def test_run_refuses_a_bad_case_with_exit_2(make_case):

@@ -14,10 +14,23 @@ from ..conftest import CASES
 runner = CliRunner()
 SHIPPED = sorted(CASES.glob("*.toml")) + sorted((CASES / "verify").glob("*.toml"))
 REQUIRED = (
-    "u_tau", "nu", "g", "re_d_plus", "re_h_plus", "shields", "dx_plus", "T", "cells",
-    "markers", "particles", "memory_bytes", "dt", "steps_per_T", "total_steps",
+    "u_tau",
+    "nu",
+    "g",
+    "re_d_plus",
+    "re_h_plus",
+    "shields",
+    "dx_plus",
+    "T",
+    "cells",
+    "markers",
+    "particles",
+    "memory_bytes",
+    "dt",
+    "steps_per_T",
+    "total_steps",
     "cost_core_hours",
-)  # fmt: skip
+)
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
@@ -36,8 +49,15 @@ def test_the_schema_describes_every_kind_of_case():
     kinds = {p.stem: p for p in SHIPPED}
     # a channel with a bed, a closed settling box, a fixed periodic array, a bouncing sphere,
     # laminar and turbulent channels without particles
-    for name in ("paper", "ten_cate_e2", "zick_homsy_064", "bouncing_sphere",
-                 "laminar_open_channel", "laminar_closed_channel", "channel180"):  # fmt: skip
+    for name in (
+        "paper",
+        "ten_cate_e2",
+        "zick_homsy_064",
+        "bouncing_sphere",
+        "laminar_open_channel",
+        "laminar_closed_channel",
+        "channel180",
+    ):
         assert name in kinds
 
 

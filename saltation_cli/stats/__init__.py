@@ -1,0 +1,1 @@
+"""Statistics: accumulators sampled during statistics phases, and their analysis."""

@@ -1,0 +1,1 @@
+"""Named verification cases behind ``saltate verify``."""
