@@ -251,7 +251,11 @@ def bench(
         f" (pressure solve {result.ns_per_cell_pressure_solve:.1f} ns/cell,"
         f" right-hand side {result.ns_per_cell_rhs:.1f} ns/cell),"
         f" {result.bytes_per_cell:.0f} bytes/cell peak RSS"
+        f" ({result.bytes_per_cell_above_runtime:.0f} above the"
+        f" {result.runtime_bytes / 2**20:.0f} MiB runtime)"
     )
+    for part, ns in result.profile_ns_per_cell.items():
+        console.out.print(f"  {part:34s} {ns:7.2f} ns/cell")
 
 
 @app.command()

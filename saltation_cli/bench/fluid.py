@@ -29,7 +29,10 @@ class FluidBenchResult:
     ns_per_cell_pressure_solve: float
     ns_per_cell_rhs: float
     bytes_per_cell: float
+    bytes_per_cell_above_runtime: float
+    runtime_bytes: int
     seconds_per_step: float
+    profile_ns_per_cell: dict[str, float]
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -42,22 +45,19 @@ def peak_rss_bytes() -> int:
 
 
 def run_fluid_bench(
-    cells: tuple[int, int, int], steps: int, scheme: str, threads: int, repeats: int = 1
+    cells: tuple[int, int, int], steps: int, scheme: str, threads: int, repeats: int = 3
 ) -> FluidBenchResult:
     """Time ``steps`` steps of ``scheme`` on a closed channel of ``cells`` cells."""
     import numba
 
-    from saltation_cli.fluid.navier_stokes import FluidSolver
-    from saltation_cli.state import FlowState
-
     numba.set_num_threads(threads)
     faces = (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
     lengths = (2.0 * np.pi, 2.0, np.pi)
+    tiny, tiny_state = _setup(StaggeredGrid((16, 8, 8), lengths, faces), scheme, threads)
+    tiny.step(tiny_state, 1e-3)  # compiles every kernel: what stays is the fixed runtime
+    runtime = peak_rss_bytes()
     grid = StaggeredGrid(tuple(cells), lengths, faces)
-    solver = FluidSolver(
-        grid, 1.0 / 3000.0, body_force=(1.0e-3, 0.0, 0.0), scheme=scheme, workers=threads
-    )
-    state = FlowState.zeros(grid)
+    solver, state = _setup(grid, scheme, threads)
     yc = grid.centres(1)
     state.vel[0] = (1.5 * yc * (2.0 - yc))[None, :, None]
     noise = np.random.default_rng(0)
@@ -67,17 +67,12 @@ def run_fluid_bench(
     dt = 0.2 * min(grid.spacing)
 
     solver.step(state, dt)  # compile and warm up
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            solver.step(state, dt)
-        best = min(best, (time.perf_counter() - t0) / steps)
+    best = _time(lambda: solver.step(state, dt), steps, rounds=repeats)
 
-    rhs_time = _time(lambda: solver.rhs(state.vel), steps)
-    work = solver._phi.copy()
-    solve_time = _time(lambda: solver.poisson.solve(work, out=solver._phi), steps)
     n = grid.n_cells
+    parts = _profile(solver, state, dt, steps)
+    rhs_time = parts["right-hand side (halo + kernel)"] * n * 1e-9
+    solve_time = parts["pressure solve"] * n * 1e-9
     return FluidBenchResult(
         grid=tuple(cells),
         scheme=scheme,
@@ -87,13 +82,54 @@ def run_fluid_bench(
         ns_per_cell_pressure_solve=solve_time / n * 1e9,
         ns_per_cell_rhs=rhs_time / n * 1e9,
         bytes_per_cell=peak_rss_bytes() / n,
+        bytes_per_cell_above_runtime=(peak_rss_bytes() - runtime) / n,
+        runtime_bytes=runtime,
         seconds_per_step=best,
+        profile_ns_per_cell=parts,
     )
 
 
-def _time(fn, repeats: int) -> float:
+def _setup(grid: StaggeredGrid, scheme: str, threads: int):
+    from saltation_cli.fluid.navier_stokes import FluidSolver
+    from saltation_cli.state import FlowState
+
+    solver = FluidSolver(
+        grid, 1.0 / 3000.0, body_force=(1.0e-3, 0.0, 0.0), scheme=scheme, workers=threads
+    )
+    return solver, FlowState.zeros(grid)
+
+
+def _profile(solver, state, dt: float, repeats: int) -> dict[str, float]:
+    """ns per cell of each part of an AB2 step, timed one by one."""
+    from saltation_cli.kernels import operators as op
+    from saltation_cli.kernels.halo import fill_velocity_halo
+
+    vel, n = state.vel, solver.grid.n_cells
+    phi = solver._phi
+    work = phi.copy()
+    parts = {
+        "right-hand side (halo + kernel)": lambda: solver.rhs(vel),
+        "  halo fill": lambda: fill_velocity_halo(vel, solver.grid.faces),
+        "AB2 update": lambda: op.axpy_update(
+            vel, 0.0, 1.5, solver._rhs, -0.5, state.rhs_old, solver.body_force, solver.ranges
+        ),
+        "divergence": lambda: op.divergence_f2c(vel, solver.inv_h, 1.0, solver.wrap, work),
+        "pressure solve": lambda: solver.poisson.solve(work, out=phi),
+        "gradient correction": lambda: op.subtract_gradient_c2f(
+            vel, phi, 0.0, solver.inv_h, solver.ranges
+        ),
+        "pressure update": lambda: op.combine_pressure(state.p, phi, 1.0, 0.0),
+    }
+    return {name: _time(fn, repeats) / n * 1e9 for name, fn in parts.items()}
+
+
+def _time(fn, repeats: int, rounds: int = 3) -> float:
+    """Best over ``rounds`` of the mean time of ``repeats`` calls [s]."""
     fn()
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        fn()
-    return (time.perf_counter() - t0) / repeats
+    best = np.inf
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / repeats)
+    return best

@@ -60,13 +60,15 @@ def turbulent_bulk(u_tau: float, h: float, nu: float) -> float:
 
 
 def smooth_noise(grid: StaggeredGrid, rng: np.random.Generator, passes: int = 4) -> np.ndarray:
-    """Unit-rms random velocity smoothed by ``passes`` 3-point box filters along each axis."""
+    """Unit-rms random velocity, zero plane means, smoothed by ``passes`` 3-point box filters
+    along each axis."""
     vel = grid.new_velocity()
     for c in range(3):
         f = rng.standard_normal(grid.shape)
         for _ in range(passes):
             for axis in range(3):
                 f = (np.roll(f, 1, axis) + f + np.roll(f, -1, axis)) / 3.0
+        f -= f.mean(axis=(0, 2), keepdims=True)  # leave the mean profile alone
         vel[c] = f / f.std()
     return vel
 

@@ -278,7 +278,14 @@ class PoissonSolver:
     # -- transforms (separate methods so a benchmark can swap the FFT library) ----------
 
     def _rfftn(self, x: np.ndarray) -> np.ndarray:
-        return scipy.fft.rfftn(x, axes=self._fft_axes, workers=self.workers)
+        # The r2c transform on the last periodic axis, then the c2c ones in place: one
+        # complex half-spectrum array alive instead of the two of scipy.fft.rfftn.
+        spec = scipy.fft.rfft(x, axis=self._fft_axes[-1], workers=self.workers)
+        if len(self._fft_axes) > 1:
+            spec = scipy.fft.fftn(
+                spec, axes=self._fft_axes[:-1], overwrite_x=True, workers=self.workers
+            )
+        return spec
 
     def _irfftn(self, x: np.ndarray) -> np.ndarray:
         # In-place complex inverse on all but the last periodic axis, then the c2r one:
