@@ -40,3 +40,80 @@ class FlowState:
     def zeros(cls, grid: StaggeredGrid) -> FlowState:
         """A fluid at rest."""
         return cls(grid.new_velocity(), grid.new_field(), grid.new_velocity())
+
+
+MAX_CONTACTS = 16  # contact-history slots per sphere: 12 touching neighbours + walls + spare
+
+
+@dataclass
+class ParticleState:
+    """Spheres as a structure of arrays (SI units).
+
+    ``position``, ``velocity``, ``omega`` (N, 3); ``quaternion`` (N, 4) orientation
+    (w, x, y, z); ``diameter``, ``density`` (N,); ``fixed`` (N,) bool; ``ids`` (N,) int64.
+    The contact history of the tangential springs: ``contact_partner`` (N, K) holds the
+    partner of each slot (a sphere index >= 0, a wall as -2 - wall index, -1 empty) and
+    ``contact_spring`` (N, K, 3) the tangential spring displacement of that contact.
+    ``contact_force``, ``contact_torque`` (N, 3): the contact loads of the last DEM step
+    (the velocity-Verlet scheme starts the next step from them).
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    omega: np.ndarray
+    quaternion: np.ndarray
+    diameter: np.ndarray
+    density: np.ndarray
+    fixed: np.ndarray
+    ids: np.ndarray
+    contact_partner: np.ndarray
+    contact_spring: np.ndarray
+    contact_force: np.ndarray
+    contact_torque: np.ndarray
+
+    @classmethod
+    def from_arrays(
+        cls,
+        position: np.ndarray,
+        diameter: np.ndarray,
+        density: float | np.ndarray,
+        fixed: np.ndarray | None = None,
+        velocity: np.ndarray | None = None,
+        omega: np.ndarray | None = None,
+    ) -> ParticleState:
+        """Spheres at rest (unless velocities are given), identity orientation."""
+        pos = np.ascontiguousarray(position, dtype=np.float64).reshape(-1, 3).copy()
+        n = pos.shape[0]
+        quat = np.zeros((n, 4))
+        quat[:, 0] = 1.0
+        return cls(
+            position=pos,
+            velocity=np.zeros((n, 3)) if velocity is None else np.array(velocity, float),
+            omega=np.zeros((n, 3)) if omega is None else np.array(omega, float),
+            quaternion=quat,
+            diameter=np.broadcast_to(np.asarray(diameter, float), (n,)).copy(),
+            density=np.broadcast_to(np.asarray(density, float), (n,)).copy(),
+            fixed=np.zeros(n, bool) if fixed is None else np.asarray(fixed, bool).copy(),
+            ids=np.arange(n, dtype=np.int64),
+            contact_partner=np.full((n, MAX_CONTACTS), -1, dtype=np.int64),
+            contact_spring=np.zeros((n, MAX_CONTACTS, 3)),
+            contact_force=np.zeros((n, 3)),
+            contact_torque=np.zeros((n, 3)),
+        )
+
+    def __len__(self) -> int:
+        return self.position.shape[0]
+
+    @property
+    def radius(self) -> np.ndarray:
+        return 0.5 * self.diameter
+
+    @property
+    def mass(self) -> np.ndarray:
+        """m = rho pi D^3 / 6 [kg]."""
+        return self.density * np.pi * self.diameter**3 / 6.0
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """Moment of inertia of a solid sphere, 2/5 m R^2 [kg m^2]."""
+        return 0.4 * self.mass * self.radius**2

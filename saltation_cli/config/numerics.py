@@ -37,7 +37,12 @@ class Numerics(StrictModel):
         ),
     )
     dem_steps_per_contact: int = Field(
-        20, ge=20, description="DEM sub-steps resolving one contact duration [-], at least 20"
+        40,
+        ge=20,
+        description=(
+            "DEM sub-steps resolving one contact duration [-], at least 20; 40 keeps elastic"
+            " impacts energy-conserving to 1e-4"
+        ),
     )
 
     @model_validator(mode="after")

@@ -1,0 +1,437 @@
+"""Soft-sphere DEM kernels (numba): contact loads with tangential history, velocity Verlet.
+
+Conventions: ``walls`` is a (W, 2) int64 array of (axis, side) with side 0 the plane
+x_axis = 0 and side 1 the plane x_axis = L_axis; a wall is stored as partner ``-2 - w`` in
+the contact history; -1 marks an empty slot. The normal ``n`` points from sphere i to its
+partner; the overlap rate is positive while approaching.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from saltation_cli.kernels.contact import normal_force, normal_stiffness
+from saltation_cli.kernels.neighbours import build_neighbour_list
+
+EMPTY = -1
+
+
+@njit(cache=True)
+def _cross(a0, a1, a2, b0, b1, b2):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(cache=True)
+def _contact(
+    i,
+    partner,
+    n0,
+    n1,
+    n2,
+    delta,
+    ri,
+    rj,
+    m_eff,
+    wv0,
+    wv1,
+    wv2,
+    wo0,
+    wo1,
+    wo2,
+    vel,
+    omega,
+    law,
+    params,
+    kt_ratio,
+    zeta_t,
+    mu,
+    dt,
+    old_partner,
+    old_spring,
+    out_spring,
+):
+    """Load on sphere i from one contact; writes the new spring into ``out_spring``.
+
+    Returns (fx, fy, fz, tx, ty, tz, fn): force and torque on i, normal force magnitude.
+    ``wv``/``wo`` are the partner's velocity and angular velocity (zero for a wall).
+    """
+    ai = ri - 0.5 * delta  # lever arms to the contact point
+    aj = rj - 0.5 * delta if rj > 0.0 else 0.0
+    ci = _cross(omega[i, 0], omega[i, 1], omega[i, 2], n0, n1, n2)
+    cj = _cross(wo0, wo1, wo2, n0, n1, n2)
+    vc0 = vel[i, 0] - wv0 + ai * ci[0] + aj * cj[0]
+    vc1 = vel[i, 1] - wv1 + ai * ci[1] + aj * cj[1]
+    vc2 = vel[i, 2] - wv2 + ai * ci[2] + aj * cj[2]
+    vn = vc0 * n0 + vc1 * n1 + vc2 * n2  # overlap rate
+    vt0, vt1, vt2 = vc0 - vn * n0, vc1 - vn * n1, vc2 - vn * n2
+    fn = normal_force(law, params, delta, vn, ri, rj, m_eff)
+    # the spring of this pair from the last step, turned into the current tangent plane
+    s0 = s1 = s2 = 0.0
+    for k in range(old_partner.shape[1]):
+        if old_partner[i, k] == partner:
+            s0, s1, s2 = old_spring[i, k, 0], old_spring[i, k, 1], old_spring[i, k, 2]
+            break
+    mag = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    sn = s0 * n0 + s1 * n1 + s2 * n2
+    s0, s1, s2 = s0 - sn * n0, s1 - sn * n1, s2 - sn * n2
+    proj = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    if proj > 0.0:
+        scale = mag / proj
+        s0, s1, s2 = s0 * scale, s1 * scale, s2 * scale
+    s0 += vt0 * dt
+    s1 += vt1 * dt
+    s2 += vt2 * dt
+    kt = kt_ratio * normal_stiffness(law, params, delta, ri, rj)
+    eta = 2.0 * zeta_t * np.sqrt(m_eff * kt)
+    ft0 = -kt * s0 - eta * vt0
+    ft1 = -kt * s1 - eta * vt1
+    ft2 = -kt * s2 - eta * vt2
+    ftm = np.sqrt(ft0 * ft0 + ft1 * ft1 + ft2 * ft2)
+    cap = mu * fn
+    if ftm > cap:  # Coulomb sliding: cap the force, keep the spring consistent with it
+        r = cap / ftm
+        ft0, ft1, ft2 = ft0 * r, ft1 * r, ft2 * r
+        if kt > 0.0:
+            s0 = -(ft0 + eta * vt0) / kt
+            s1 = -(ft1 + eta * vt1) / kt
+            s2 = -(ft2 + eta * vt2) / kt
+    out_spring[0], out_spring[1], out_spring[2] = s0, s1, s2
+    tq = _cross(ai * n0, ai * n1, ai * n2, ft0, ft1, ft2)
+    return (ft0 - fn * n0, ft1 - fn * n1, ft2 - fn * n2, tq[0], tq[1], tq[2], fn)
+
+
+@njit(cache=True, parallel=True)
+def contact_loads(
+    pos,
+    vel,
+    omega,
+    radius,
+    mass,
+    fixed,
+    nbr,
+    nbr_count,
+    lengths,
+    periodic,
+    walls,
+    law,
+    params,
+    kt_ratio,
+    zeta_t,
+    mu,
+    dt,
+    old_partner,
+    old_spring,
+    new_partner,
+    new_spring,
+    force,
+    torque,
+):
+    """Contact force and torque on every mobile sphere; new contact history.
+
+    Returns the number of spheres whose history slots overflowed (0 when all fit).
+    """
+    n = pos.shape[0]
+    slots = new_partner.shape[1]
+    overflow = np.zeros(n, np.int64)
+    for i in prange(n):
+        for k in range(slots):
+            new_partner[i, k] = EMPTY
+        f0 = f1 = f2 = t0 = t1 = t2 = 0.0
+        if fixed[i]:
+            force[i, 0] = force[i, 1] = force[i, 2] = 0.0
+            torque[i, 0] = torque[i, 1] = torque[i, 2] = 0.0
+            continue
+        ri = radius[i]
+        k = 0
+        spring = np.empty(3)
+        for p in range(nbr_count[i]):
+            j = nbr[i, p]
+            d0 = pos[j, 0] - pos[i, 0]
+            d1 = pos[j, 1] - pos[i, 1]
+            d2 = pos[j, 2] - pos[i, 2]
+            if periodic[0]:
+                d0 -= lengths[0] * np.round(d0 / lengths[0])
+            if periodic[1]:
+                d1 -= lengths[1] * np.round(d1 / lengths[1])
+            if periodic[2]:
+                d2 -= lengths[2] * np.round(d2 / lengths[2])
+            dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            delta = ri + radius[j] - dist
+            if delta <= 0.0:
+                continue
+            m_eff = mass[i] if fixed[j] else mass[i] * mass[j] / (mass[i] + mass[j])
+            inv = 1.0 / dist
+            load = _contact(
+                i,
+                j,
+                d0 * inv,
+                d1 * inv,
+                d2 * inv,
+                delta,
+                ri,
+                radius[j],
+                m_eff,
+                vel[j, 0],
+                vel[j, 1],
+                vel[j, 2],
+                omega[j, 0],
+                omega[j, 1],
+                omega[j, 2],
+                vel,
+                omega,
+                law,
+                params,
+                kt_ratio,
+                zeta_t,
+                mu,
+                dt,
+                old_partner,
+                old_spring,
+                spring,
+            )
+            f0 += load[0]
+            f1 += load[1]
+            f2 += load[2]
+            t0 += load[3]
+            t1 += load[4]
+            t2 += load[5]
+            if k < slots:
+                new_partner[i, k] = j
+                new_spring[i, k, 0] = spring[0]
+                new_spring[i, k, 1] = spring[1]
+                new_spring[i, k, 2] = spring[2]
+            k += 1
+        for w in range(walls.shape[0]):
+            axis, side = walls[w, 0], walls[w, 1]
+            x = pos[i, axis]
+            gap = x if side == 0 else lengths[axis] - x
+            delta = ri - gap
+            if delta <= 0.0:
+                continue
+            nn = -1.0 if side == 0 else 1.0
+            n0 = nn if axis == 0 else 0.0
+            n1 = nn if axis == 1 else 0.0
+            n2 = nn if axis == 2 else 0.0
+            load = _contact(
+                i,
+                -2 - w,
+                n0,
+                n1,
+                n2,
+                delta,
+                ri,
+                0.0,
+                mass[i],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                vel,
+                omega,
+                law,
+                params,
+                kt_ratio,
+                zeta_t,
+                mu,
+                dt,
+                old_partner,
+                old_spring,
+                spring,
+            )
+            f0 += load[0]
+            f1 += load[1]
+            f2 += load[2]
+            t0 += load[3]
+            t1 += load[4]
+            t2 += load[5]
+            if k < slots:
+                new_partner[i, k] = -2 - w
+                new_spring[i, k, 0] = spring[0]
+                new_spring[i, k, 1] = spring[1]
+                new_spring[i, k, 2] = spring[2]
+            k += 1
+        if k > slots:
+            overflow[i] = 1
+        force[i, 0], force[i, 1], force[i, 2] = f0, f1, f2
+        torque[i, 0], torque[i, 1], torque[i, 2] = t0, t1, t2
+    return overflow.sum()
+
+
+@njit(cache=True, parallel=True)
+def kick(vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed, h):
+    """v += h (F + F_ext) / m, omega += h (T + T_ext) / I for mobile spheres."""
+    for i in prange(vel.shape[0]):
+        if fixed[i]:
+            continue
+        im = h / mass[i]
+        ii = h / inertia[i]
+        for d in range(3):
+            vel[i, d] += im * (force[i, d] + ext_force[i, d])
+            omega[i, d] += ii * (torque[i, d] + ext_torque[i, d])
+
+
+@njit(cache=True, parallel=True)
+def drift(pos, quat, vel, omega, fixed, lengths, periodic, dt, moved):
+    """x += dt v (wrapped on periodic axes); q <- q (x) exp(dt omega / 2); track motion.
+
+    ``moved`` accumulates each sphere's displacement since the last neighbour build.
+    """
+    for i in prange(pos.shape[0]):
+        if fixed[i]:
+            continue
+        d2 = 0.0
+        for d in range(3):
+            step = dt * vel[i, d]
+            x = pos[i, d] + step
+            if periodic[d]:
+                if x < 0.0:
+                    x += lengths[d]
+                elif x >= lengths[d]:
+                    x -= lengths[d]
+            pos[i, d] = x
+            d2 += step * step
+        moved[i] += np.sqrt(d2)
+        # rotation by the angle |omega| dt about omega (exact for constant omega)
+        w0, w1, w2 = omega[i, 0], omega[i, 1], omega[i, 2]
+        wm = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        if wm > 0.0:
+            half = 0.5 * wm * dt
+            s = np.sin(half) / wm
+            r0, r1, r2, r3 = np.cos(half), w0 * s, w1 * s, w2 * s
+            q0, q1, q2, q3 = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+            a0 = r0 * q0 - r1 * q1 - r2 * q2 - r3 * q3
+            a1 = r0 * q1 + r1 * q0 + r2 * q3 - r3 * q2
+            a2 = r0 * q2 - r1 * q3 + r2 * q0 + r3 * q1
+            a3 = r0 * q3 + r1 * q2 - r2 * q1 + r3 * q0
+            norm = 1.0 / np.sqrt(a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3)
+            quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3] = (
+                a0 * norm,
+                a1 * norm,
+                a2 * norm,
+                a3 * norm,
+            )
+
+
+@njit(cache=True, parallel=True)
+def predict(
+    vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed, h, vel_out, omega_out
+):
+    """Full-step velocities extrapolated from the half step, for velocity-dependent loads:
+    v(t + h) ~ v(t + h/2) + h/2 a(t); fixed spheres keep theirs (zero)."""
+    for i in prange(vel.shape[0]):
+        if fixed[i]:
+            for d in range(3):
+                vel_out[i, d] = vel[i, d]
+                omega_out[i, d] = omega[i, d]
+            continue
+        im = h / mass[i]
+        ii = h / inertia[i]
+        for d in range(3):
+            vel_out[i, d] = vel[i, d] + im * (force[i, d] + ext_force[i, d])
+            omega_out[i, d] = omega[i, d] + ii * (torque[i, d] + ext_torque[i, d])
+
+
+@njit(cache=True)
+def substeps(
+    n_sub,
+    h,
+    pos,
+    vel,
+    omega,
+    quat,
+    radius,
+    mass,
+    inertia,
+    fixed,
+    lengths,
+    periodic,
+    walls,
+    law,
+    params,
+    kt_ratio,
+    zeta_t,
+    mu,
+    ext_force,
+    ext_torque,
+    force,
+    torque,
+    a_p,
+    a_s,
+    b_p,
+    b_s,
+    v_pred,
+    w_pred,
+    nbr,
+    nbr_count,
+    moved,
+    skin,
+):
+    """``n_sub`` velocity-Verlet steps of length ``h``; neighbour lists rebuilt whenever a
+    sphere has moved half the skin. The final history is left in (a_p, a_s).
+
+    Returns 0, or -1 if a rebuilt neighbour list overflowed its capacity.
+    """
+    cap = nbr.shape[1]
+    for _ in range(n_sub):
+        kick(vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed, 0.5 * h)
+        drift(pos, quat, vel, omega, fixed, lengths, periodic, h, moved)
+        if moved.max() > 0.5 * skin:
+            worst = build_neighbour_list(
+                pos, radius, fixed, lengths, periodic, skin, nbr, nbr_count
+            )
+            moved[:] = 0.0
+            if worst > cap:
+                return -1
+        # damping and friction see the velocity at the end of the step, extrapolated
+        predict(
+            vel,
+            omega,
+            force,
+            torque,
+            ext_force,
+            ext_torque,
+            mass,
+            inertia,
+            fixed,
+            0.5 * h,
+            v_pred,
+            w_pred,
+        )
+        over = contact_loads(
+            pos,
+            v_pred,
+            w_pred,
+            radius,
+            mass,
+            fixed,
+            nbr,
+            nbr_count,
+            lengths,
+            periodic,
+            walls,
+            law,
+            params,
+            kt_ratio,
+            zeta_t,
+            mu,
+            h,
+            a_p,
+            a_s,
+            b_p,
+            b_s,
+            force,
+            torque,
+        )
+        if over:
+            return -2
+        for i in range(a_p.shape[0]):  # the new history becomes the current one
+            for k in range(a_p.shape[1]):
+                a_p[i, k] = b_p[i, k]
+                a_s[i, k, 0] = b_s[i, k, 0]
+                a_s[i, k, 1] = b_s[i, k, 1]
+                a_s[i, k, 2] = b_s[i, k, 2]
+        kick(vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed, 0.5 * h)
+    return 0

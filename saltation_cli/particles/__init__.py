@@ -1,0 +1,1 @@
+"""Resolved spheres: the DEM (contact laws, contacts, integration) and their coupling."""

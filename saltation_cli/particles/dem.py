@@ -1,0 +1,219 @@
+"""The discrete element method: contact loads, sub-stepping, velocity-Verlet integration.
+
+Notes
+-----
+Soft spheres (Cundall & Strack 1979). Normal force from a law of
+:data:`saltation_cli.particles.contact_laws.CONTACT_LAWS`; tangential force of the paper's
+Eqs. (6)-(7): a spring :math:`F_t = -k_t \\xi - \\eta_t v_t` whose displacement
+:math:`\\xi` is carried per contact pair across steps, turned into the current tangent
+plane (magnitude kept), integrated with the tangential velocity of the contact point, and
+capped by Coulomb, :math:`|F_t| \\le \\mu |F_n|` (while sliding the spring is reset to
+match the cap, Luding 2008). :math:`k_t` is ``tangential_stiffness_ratio`` times the normal
+stiffness :math:`dF_n/d\\delta` at the current overlap (the paper's :math:`k_t = k_p/10`),
+:math:`\\eta_t = 2\\zeta\\sqrt{m^* k_t}` with the damping ratio :math:`\\zeta` of the dry
+restitution of a linear oscillator. Translation and rotation by velocity Verlet
+(kick-drift-kick), orientation quaternions by exact rotation over the step. The DEM step
+resolves a head-on contact at ``impact_speed`` in at least ``steps_per_contact`` steps;
+hydrodynamic loads are frozen over the sub-steps of one fluid step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from saltation_cli.grid import PERIODIC
+from saltation_cli.kernels.dem import contact_loads, substeps
+from saltation_cli.kernels.neighbours import build_neighbour_list
+from saltation_cli.particles.contact_laws import CONTACT_LAWS, contact_duration
+from saltation_cli.state import ParticleState
+
+
+def damping_ratio(restitution: float) -> float:
+    """zeta with e = exp(-pi zeta / sqrt(1 - zeta^2)) (linear oscillator)."""
+    if restitution >= 1.0:
+        return 0.0
+    ln = math.log(restitution)
+    return -ln / math.sqrt(math.pi**2 + ln * ln)
+
+
+class DEM:
+    """Advance a :class:`ParticleState` under contact, external loads and nothing else.
+
+    Parameters
+    ----------
+    lengths : box (Lx, Ly, Lz) [m].
+    faces : six face codes; every non-periodic face is a rigid wall for the spheres.
+    material : an object with the material attributes of ``[particles.material]``.
+    impact_speed : the largest relative speed of a contact that must be resolved [m/s].
+    steps_per_contact : sub-steps per contact duration (>= 20; 40 keeps elastic impacts
+        energy-conserving to 1e-4).
+    skin : extra reach of the neighbour lists [m] (default 0.1 x the smallest diameter).
+    """
+
+    def __init__(
+        self,
+        lengths: tuple[float, float, float],
+        faces: tuple[int, ...],
+        material,
+        *,
+        impact_speed: float,
+        steps_per_contact: int = 40,
+        skin: float | None = None,
+    ) -> None:
+        self.lengths = np.asarray(lengths, dtype=np.float64)
+        self.periodic = np.array([faces[2 * a] == PERIODIC for a in range(3)])
+        walls = [(a, side) for a in range(3) if not self.periodic[a] for side in (0, 1)]
+        self.walls = np.array(walls, dtype=np.int64).reshape(-1, 2)
+        law = CONTACT_LAWS[str(material.contact_law)]
+        self.law_id = law.law_id
+        self.params = law.parameters(material)
+        self.kt_ratio = float(material.tangential_stiffness_ratio)
+        self.mu = float(material.friction)
+        self.zeta_t = damping_ratio(float(material.restitution))
+        self.impact_speed = float(impact_speed)
+        self.steps_per_contact = int(steps_per_contact)
+        self.skin = skin
+        self._cap = 32
+        self._nbr = np.zeros((0, self._cap), np.int64)
+        self._count = np.zeros(0, np.int64)
+
+    # -- time step ------------------------------------------------------------------------
+    def time_step(self, state: ParticleState) -> float:
+        """The DEM step: the shortest head-on contact duration over ``steps_per_contact``.
+
+        Checked for the lightest sphere against its like and against a wall.
+        """
+        i = int(np.argmin(state.mass))
+        r, m = float(state.radius[i]), float(state.mass[i])
+        pair = contact_duration(self.law_id, self.params, r, r, 0.5 * m, self.impact_speed)
+        wall = contact_duration(self.law_id, self.params, r, 0.0, m, self.impact_speed)
+        # one step more than asked: a contact then spans at least steps_per_contact steps
+        return min(pair, wall) / (self.steps_per_contact + 1)
+
+    # -- neighbour lists ------------------------------------------------------------------
+    def _skin(self, state: ParticleState) -> float:
+        return self.skin if self.skin is not None else 0.1 * float(state.diameter.min())
+
+    def _rebuild(self, state: ParticleState, moved: np.ndarray) -> None:
+        n = len(state)
+        if self._nbr.shape[0] != n:
+            self._nbr = np.zeros((n, self._cap), np.int64)
+            self._count = np.zeros(n, np.int64)
+        while True:
+            worst = build_neighbour_list(
+                state.position,
+                state.radius,
+                state.fixed,
+                self.lengths,
+                self.periodic,
+                self._skin(state),
+                self._nbr,
+                self._count,
+            )
+            if worst + 8 <= self._cap:  # room for the rebuilds inside the sub-steps
+                break
+            self._cap = int(worst) + 16
+            self._nbr = np.zeros((n, self._cap), np.int64)
+        moved[:] = 0.0
+
+    # -- loads ----------------------------------------------------------------------------
+    def _loads(self, state, dt, old_p, old_s, new_p, new_s, vel=None, omega=None) -> None:
+        overflow = contact_loads(
+            state.position,
+            state.velocity if vel is None else vel,
+            state.omega if omega is None else omega,
+            state.radius,
+            state.mass,
+            state.fixed,
+            self._nbr,
+            self._count,
+            self.lengths,
+            self.periodic,
+            self.walls,
+            self.law_id,
+            self.params,
+            self.kt_ratio,
+            self.zeta_t,
+            self.mu,
+            dt,
+            old_p,
+            old_s,
+            new_p,
+            new_s,
+            state.contact_force,
+            state.contact_torque,
+        )
+        if overflow:
+            raise RuntimeError(f"{overflow} spheres have more contacts than history slots")
+
+    def initialize(self, state: ParticleState) -> None:
+        """Contact loads of a fresh state (springs start at zero), before the first step."""
+        moved = np.zeros(len(state))
+        self._rebuild(state, moved)
+        new_p = np.empty_like(state.contact_partner)
+        new_s = np.empty_like(state.contact_spring)
+        self._loads(state, 0.0, state.contact_partner, state.contact_spring, new_p, new_s)
+        state.contact_partner[...] = new_p
+        state.contact_spring[...] = new_s
+
+    # -- the step -------------------------------------------------------------------------
+    def advance(
+        self,
+        state: ParticleState,
+        ext_force: np.ndarray,
+        ext_torque: np.ndarray,
+        dt_outer: float,
+        dt_dem: float | None = None,
+    ) -> int:
+        """Advance by ``dt_outer`` [s] in equal sub-steps no longer than the DEM step,
+        with ``ext_force``/``ext_torque`` (N, 3) held fixed; return the sub-step count."""
+        if dt_dem is None:
+            dt_dem = self.time_step(state)
+        n_sub = max(1, math.ceil(dt_outer / dt_dem * (1.0 - 1e-12)))
+        h = dt_outer / n_sub
+        moved = np.zeros(len(state))
+        self._rebuild(state, moved)
+        buffers = (
+            np.empty_like(state.contact_partner),
+            np.empty_like(state.contact_spring),
+            np.empty_like(state.velocity),
+            np.empty_like(state.omega),
+        )
+        code = substeps(
+            n_sub,
+            h,
+            state.position,
+            state.velocity,
+            state.omega,
+            state.quaternion,
+            state.radius,
+            state.mass,
+            state.inertia,
+            state.fixed,
+            self.lengths,
+            self.periodic,
+            self.walls,
+            self.law_id,
+            self.params,
+            self.kt_ratio,
+            self.zeta_t,
+            self.mu,
+            np.ascontiguousarray(ext_force, dtype=np.float64),
+            np.ascontiguousarray(ext_torque, dtype=np.float64),
+            state.contact_force,
+            state.contact_torque,
+            state.contact_partner,
+            state.contact_spring,
+            *buffers,
+            self._nbr,
+            self._count,
+            moved,
+            self._skin(state),
+        )
+        if code == -1:
+            raise RuntimeError("a neighbour list overflowed: spheres packed beyond reason")
+        if code == -2:
+            raise RuntimeError("a sphere has more contacts than history slots")
+        return n_sub

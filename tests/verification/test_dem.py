@@ -1,0 +1,162 @@
+"""The DEM against theory: neighbour lists, impacts, energy, rolling, a static bed."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC
+from saltation_cli.kernels.neighbours import build_neighbour_list, neighbour_pairs_reference
+from saltation_cli.particles.dem import DEM
+from saltation_cli.state import ParticleState
+
+CHANNEL = (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC)
+D, RHO = 1.0e-3, 2650.0
+
+
+def material(law="linear", e=0.97, mu=0.4, **kw):
+    base = dict(
+        density=RHO,
+        diameter=D,
+        youngs_modulus=1.0e7,
+        poisson_ratio=0.3,
+        friction=mu,
+        restitution=e,
+        contact_law=law,
+        penalty_factor=10.0,
+        tangential_stiffness_ratio=0.1,
+        linear_stiffness=None,
+        lubrication=False,
+    )
+    base.update(kw)
+    return SimpleNamespace(**base)
+
+
+def test_neighbour_list_matches_brute_force():
+    rng = np.random.default_rng(4)
+    n, lengths = 400, np.array([0.012, 0.004, 0.008])
+    pos = rng.random((n, 3)) * lengths
+    radius = rng.uniform(0.4e-3, 0.6e-3, n)
+    fixed = rng.random(n) < 0.3
+    periodic = np.array([True, False, True])
+    nbr = np.zeros((n, 64), np.int64)
+    count = np.zeros(n, np.int64)
+    worst = build_neighbour_list(pos, radius, fixed, lengths, periodic, 1e-4, nbr, count)
+    assert worst <= 64
+    got = {(i, int(nbr[i, p])) for i in range(n) for p in range(count[i])}
+    assert got == neighbour_pairs_reference(pos, radius, fixed, lengths, periodic, 1e-4)
+    assert all(np.all(np.diff(nbr[i, : count[i]]) > 0) for i in range(n))  # sorted
+
+
+def collide(law, e, speed, wall=False, mu=0.0):
+    """Head-on impact along y; returns (restitution, sub-steps in contact)."""
+    mat = material(law, e, mu)
+    lengths = (0.01, 0.01, 0.01)
+    if wall:
+        state = ParticleState.from_arrays(
+            [[0.005, 0.5005e-3 + 1e-6, 0.005]], D, RHO, velocity=[[0.0, -speed, 0.0]]
+        )
+        faces = (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
+    else:
+        state = ParticleState.from_arrays(
+            [[0.005, 0.005 - 0.5e-3 - 1e-6, 0.005], [0.005, 0.005 + 0.5e-3 + 1e-6, 0.005]],
+            D,
+            RHO,
+            velocity=[[0.0, speed / 2, 0.0], [0.0, -speed / 2, 0.0]],
+        )
+        faces = (PERIODIC,) * 6
+    dem = DEM(lengths, faces, mat, impact_speed=speed)
+    dem.initialize(state)
+    h = dem.time_step(state)
+    zero = np.zeros((len(state), 3))
+    in_contact = 0
+    for _ in range(20000):
+        before = state.velocity[:, 1].copy()
+        dem.advance(state, zero, zero, h, dt_dem=h)
+        touching = np.abs(state.contact_force).sum() > 0
+        in_contact += touching
+        if in_contact and not touching:
+            break
+    v_after = state.velocity[:, 1]
+    rel_after = v_after[0] if wall else v_after[1] - v_after[0]
+    del before
+    return rel_after / speed, in_contact
+
+
+@pytest.mark.parametrize("wall", [False, True])
+@pytest.mark.parametrize("speed", [0.05, 0.15, 0.5])
+def test_linear_law_gives_the_set_restitution(speed, wall):
+    e, steps = collide("linear", 0.8, speed, wall)
+    assert e == pytest.approx(0.8, rel=0.01)
+    assert steps >= 20
+
+
+@pytest.mark.parametrize("law", ["potential", "hertz"])
+@pytest.mark.parametrize("speed", [0.05, 0.5])
+def test_elastic_laws_conserve_energy_without_damping(law, speed):
+    for wall in (False, True):
+        e, steps = collide(law, 1.0, speed, wall)
+        assert e * e == pytest.approx(1.0, abs=1e-4)  # kinetic energy after / before
+        assert steps >= 20
+
+
+def test_sliding_sphere_rolls_at_five_sevenths():
+    """v -> 5/7 v0 at t = 2 v0 / (7 mu g) (a sphere on a rough plane)."""
+    g, mu, v0 = 9.81, 0.4, 0.1
+    mat = material("linear", 0.5, mu)
+    state = ParticleState.from_arrays([[0.005, 0.5e-3, 0.005]], D, RHO, velocity=[[v0, 0.0, 0.0]])
+    dem = DEM((0.01, 0.01, 0.01), CHANNEL, mat, impact_speed=0.1)
+    weight = np.array([[0.0, -state.mass[0] * g, 0.0]])
+    zero = np.zeros((1, 3))
+    # settle vertically first without sliding, then launch
+    state.velocity[0] = 0.0
+    dem.initialize(state)
+    h = dem.time_step(state)
+    for _ in range(3000):
+        dem.advance(state, weight, zero, h, dt_dem=h)
+    state.velocity[0] = [v0, 0.0, 0.0]
+    state.omega[0] = 0.0
+    t_roll = 2 * v0 / (7 * mu * g)
+    t, history = 0.0, []
+    while t < 2 * t_roll:
+        dem.advance(state, weight, zero, h, dt_dem=h)
+        t += h
+        slip = state.velocity[0, 0] - state.omega[0, 2] * -1 * 0.5e-3  # u - (omega x r)_x
+        history.append((t, state.velocity[0, 0], slip))
+    times, vx, slip = (np.array(c) for c in zip(*history, strict=True))
+    assert vx[-1] == pytest.approx(5 / 7 * v0, rel=0.01)
+    rolling = times[np.argmax(np.abs(slip) < 1e-3 * v0)]
+    assert rolling == pytest.approx(t_roll, rel=0.02)
+
+
+def test_static_bed_carries_its_weight_and_stays_put():
+    """Three layers of a body-centred packing on the bed wall, all spheres mobile: at rest
+    the wall carries the whole weight, and nothing creeps."""
+    g, n = 9.81, 4
+    lengths = (n * D, 0.02, n * D)
+    pos = []
+    for layer in range(3):
+        shift = 0.5 * D if layer % 2 else 0.0
+        y = 0.5 * D + layer * D / math.sqrt(2.0)
+        pos += [
+            [(i + 0.5) * D + shift, y, (k + 0.5) * D + shift] for i in range(n) for k in range(n)
+        ]
+    state = ParticleState.from_arrays(np.array(pos), D, RHO)
+    dem = DEM(lengths, CHANNEL, material("linear", 0.3, 0.4), impact_speed=0.2)
+    weight = np.zeros((len(state), 3))
+    weight[:, 1] = -state.mass * g
+    zero = np.zeros_like(weight)
+    dem.initialize(state)
+    h = dem.time_step(state)
+    for _ in range(50):  # settle under gravity
+        dem.advance(state, weight, zero, 200 * h, dt_dem=h)
+    assert np.abs(state.velocity).max() < 1e-4
+    before = state.position.copy()
+    dem.advance(state, weight, zero, 1000 * h, dt_dem=h)
+    # sphere-sphere forces cancel in the sum: what is left is the wall reaction
+    reaction = state.contact_force[:, 1].sum()
+    assert reaction == pytest.approx(-weight[:, 1].sum(), rel=0.005)
+    assert np.abs(state.position - before).max() < 1e-3 * D
