@@ -218,16 +218,33 @@ def stats(
 
 @app.command()
 def bench(
-    target: Annotated[str, typer.Argument(help="what to measure: fluid (dem, ibm to come)")],
+    target: Annotated[str, typer.Argument(help="what to measure: fluid or dem (ibm to come)")],
     grid: Annotated[str, typer.Option("--grid", help="cells NXxNYxNZ")] = "128x64x64",
-    steps: Annotated[int, typer.Option("--steps", min=1, help="timed steps")] = 10,
+    steps: Annotated[
+        int, typer.Option("--steps", min=1, help="timed steps (dem: fluid-length steps)")
+    ] = 10,
     scheme: Annotated[str, typer.Option("--scheme", help="ab2 or rk3")] = "ab2",
     threads: Annotated[int, typer.Option("--threads", min=0, help="threads; 0 all")] = 0,
     as_json: JsonOpt = False,
 ) -> None:
     """Measure the cost of the solver parts (ns per cell per step, bytes per cell)."""
+    if target == "dem":
+        from saltation_cli.bench.dem import run_dem_bench
+
+        n = _set_threads(threads)
+        res = run_dem_bench(steps, n)
+        if as_json:
+            _emit_json(res.as_dict())
+            return
+        console.out.print(
+            f"dem, paper bed ({res.particles} spheres, {res.mobile} mobile) on {n} thread(s):"
+            f" {res.ns_per_particle_substep:.0f} ns/particle/sub-step"
+            f" ({res.ns_per_mobile_substep:.0f} per mobile sphere), dt_dem {res.dt_dem:.3g} s,"
+            f" {res.substeps} sub-steps, {res.contacts_per_mobile:.2f} contacts per mobile sphere"
+        )
+        return
     if target != "fluid":
-        _not_yet(f"bench {target}", "the particle benchmarks come with the DEM and the IBM", 4)
+        _not_yet(f"bench {target}", "the IBM benchmark comes with the immersed boundaries", 5)
     try:
         cells = tuple(int(n) for n in grid.lower().split("x"))
         if len(cells) != 3 or min(cells) < 2:

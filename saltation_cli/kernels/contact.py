@@ -231,7 +231,7 @@ def potential_leading_coefficient(kp, r_j):
     return 2.0 * np.pi * kp if r_j <= 0.0 else np.pi * kp
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normal_force(law, params, delta, delta_dot, r_i, r_j, m_eff):
     r"""Normal contact force [N] (positive = repulsive, clipped at zero) of one contact.
 
@@ -284,7 +284,7 @@ def normal_force(law, params, delta, delta_dot, r_i, r_j, m_eff):
     return max(f, 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normal_stiffness(law, params, delta, r_i, r_j):
     """dF_elastic/d(delta) [N/m] at ``delta``: k for the linear law, else 0 for delta <= 0."""
     if law == LINEAR:
@@ -298,7 +298,7 @@ def normal_stiffness(law, params, delta, r_i, r_j):
     raise ValueError("unknown contact law id")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def elastic_energy(law, params, delta, r_i, r_j):
     """Elastic energy [J], the integral of the elastic force from 0 to ``delta``."""
     if delta <= 0.0:
@@ -312,7 +312,7 @@ def elastic_energy(law, params, delta, r_i, r_j):
     raise ValueError("unknown contact law id")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def leading_coefficient(law, params, r_i, r_j):
     """K and p of the small-overlap power law F_e ~ K delta^p of the given law."""
     if law == LINEAR:

@@ -17,12 +17,12 @@ from saltation_cli.kernels.neighbours import build_neighbour_list
 EMPTY = -1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _contact(
     i,
     partner,
@@ -49,11 +49,10 @@ def _contact(
     dt,
     old_partner,
     old_spring,
-    out_spring,
 ):
-    """Load on sphere i from one contact; writes the new spring into ``out_spring``.
+    """Load on sphere i from one contact.
 
-    Returns (fx, fy, fz, tx, ty, tz, fn): force and torque on i, normal force magnitude.
+    Returns (fx, fy, fz, tx, ty, tz, sx, sy, sz): force and torque on i, and its new spring.
     ``wv``/``wo`` are the partner's velocity and angular velocity (zero for a wall).
     """
     ai = ri - 0.5 * delta  # lever arms to the contact point
@@ -96,9 +95,8 @@ def _contact(
             s0 = -(ft0 + eta * vt0) / kt
             s1 = -(ft1 + eta * vt1) / kt
             s2 = -(ft2 + eta * vt2) / kt
-    out_spring[0], out_spring[1], out_spring[2] = s0, s1, s2
     tq = _cross(ai * n0, ai * n1, ai * n2, ft0, ft1, ft2)
-    return (ft0 - fn * n0, ft1 - fn * n1, ft2 - fn * n2, tq[0], tq[1], tq[2], fn)
+    return (ft0 - fn * n0, ft1 - fn * n1, ft2 - fn * n2, tq[0], tq[1], tq[2], s0, s1, s2)
 
 
 @njit(cache=True, parallel=True)
@@ -144,7 +142,6 @@ def contact_loads(
             continue
         ri = radius[i]
         k = 0
-        spring = np.empty(3)
         for p in range(nbr_count[i]):
             j = nbr[i, p]
             d0 = pos[j, 0] - pos[i, 0]
@@ -188,7 +185,6 @@ def contact_loads(
                 dt,
                 old_partner,
                 old_spring,
-                spring,
             )
             f0 += load[0]
             f1 += load[1]
@@ -198,9 +194,9 @@ def contact_loads(
             t2 += load[5]
             if k < slots:
                 new_partner[i, k] = j
-                new_spring[i, k, 0] = spring[0]
-                new_spring[i, k, 1] = spring[1]
-                new_spring[i, k, 2] = spring[2]
+                new_spring[i, k, 0] = load[6]
+                new_spring[i, k, 1] = load[7]
+                new_spring[i, k, 2] = load[8]
             k += 1
         for w in range(walls.shape[0]):
             axis, side = walls[w, 0], walls[w, 1]
@@ -239,7 +235,6 @@ def contact_loads(
                 dt,
                 old_partner,
                 old_spring,
-                spring,
             )
             f0 += load[0]
             f1 += load[1]
@@ -249,9 +244,9 @@ def contact_loads(
             t2 += load[5]
             if k < slots:
                 new_partner[i, k] = -2 - w
-                new_spring[i, k, 0] = spring[0]
-                new_spring[i, k, 1] = spring[1]
-                new_spring[i, k, 2] = spring[2]
+                new_spring[i, k, 0] = load[6]
+                new_spring[i, k, 1] = load[7]
+                new_spring[i, k, 2] = load[8]
             k += 1
         if k > slots:
             overflow[i] = 1

@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _axis_cells(c, n, periodic, out):
     """Neighbour cell indices of cell ``c`` along an axis of ``n`` cells; returns the count."""
     if periodic:
@@ -31,7 +31,7 @@ def _axis_cells(c, n, periodic, out):
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cell_of(x, size, n, length, periodic):
     if periodic:
         x = x - length * np.floor(x / length)

@@ -160,3 +160,55 @@ def test_static_bed_carries_its_weight_and_stays_put():
     reaction = state.contact_force[:, 1].sum()
     assert reaction == pytest.approx(-weight[:, 1].sum(), rel=0.005)
     assert np.abs(state.position - before).max() < 1e-3 * D
+
+
+def oblique_impact(psi: float, e: float = 0.8, mu: float = 0.4, vn: float = 0.2) -> float:
+    """Tangential restitution of the contact point, -u_t' / u_t, of a sphere hitting the
+    bed wall with incidence ratio psi = u_t / v_n and no spin."""
+    state = ParticleState.from_arrays(
+        [[0.005, 0.5e-3 + 1e-7, 0.005]], D, RHO, velocity=[[psi * vn, -vn, 0.0]]
+    )
+    faces = (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
+    dem = DEM((0.01, 0.01, 0.01), faces, material("linear", e, mu), impact_speed=vn)
+    dem.initialize(state)
+    h = dem.time_step(state)
+    zero = np.zeros((1, 3))
+    dem.advance(state, zero, zero, 200 * h, dt_dem=h)
+    u_contact = state.velocity[0, 0] + state.omega[0, 2] * 0.5 * D  # v + omega x (-R e_y)
+    return -u_contact / (psi * vn)
+
+
+@pytest.mark.parametrize("psi", [4.0, 6.0, 10.0])
+def test_oblique_impact_sliding_regime(psi):
+    """Gross sliding (Walton 1993; Maw, Barber & Fawcett 1976): for psi above
+    psi_c = 7/2 mu (1 + e), beta = -1 + 7/2 mu (1 + e) / psi."""
+    e, mu = 0.8, 0.4
+    assert psi > 3.5 * mu * (1 + e)
+    assert oblique_impact(psi, e, mu) == pytest.approx(-1 + 3.5 * mu * (1 + e) / psi, abs=0.005)
+
+
+def test_oblique_impact_sticking_regime():
+    """Small psi: the contact sticks and the tangential spring rebounds the contact point.
+
+    Its velocity follows the damped oscillator u'' = -(7/2)(k_t u + eta_t u') / m over the
+    normal contact time t_c: beta = -e^(-z w t_c) (cos(w_d t_c) - z w / w_d sin(w_d t_c)),
+    w = sqrt(7/2 k_t / m), z = sqrt(7/2) zeta (the explicit numbers of the linear model).
+    """
+    from saltation_cli.kernels.contact import normal_stiffness
+    from saltation_cli.particles.contact_laws import CONTACT_LAWS, contact_duration
+    from saltation_cli.particles.dem import damping_ratio
+
+    e, mu = 0.8, 0.4
+    params = CONTACT_LAWS["linear"].parameters(material("linear", e, mu))
+    m = RHO * math.pi * D**3 / 6
+    t_c = contact_duration("linear", params, D / 2, 0.0, m, 0.2)
+    kt = 0.1 * normal_stiffness(0, params, 1e-6, D / 2, 0.0)
+    w = math.sqrt(3.5 * kt / m)
+    z = math.sqrt(3.5) * damping_ratio(e)
+    wd = w * math.sqrt(1 - z * z)
+    beta0 = -math.exp(-z * w * t_c) * (math.cos(wd * t_c) - z * w / wd * math.sin(wd * t_c))
+    assert beta0 == pytest.approx(0.252, abs=1e-3)
+    assert oblique_impact(0.1, e, mu) == pytest.approx(beta0, abs=0.01)
+    # between the regimes beta falls monotonically with psi
+    betas = [oblique_impact(p, e, mu) for p in (0.5, 1.5, 2.5, 4.0)]
+    assert all(a > b for a, b in zip(betas, betas[1:], strict=False))
