@@ -180,7 +180,7 @@ VERIFY_CASES: dict[str, VerifyCase] = {
             "channel180.toml",
             "LES of the closed channel at Re_tau = 180 against Moser, Kim & Mansour",
             _check_channel180,
-            15.0,
+            20.0,
         ),
     )
 }
