@@ -365,7 +365,8 @@ def substeps(
     skin,
 ):
     """``n_sub`` velocity-Verlet steps of length ``h``; neighbour lists rebuilt whenever a
-    sphere has moved half the skin. The final history is left in (a_p, a_s).
+    sphere has moved half the skin (``moved``: motion since the last build, carried across
+    calls). The final history is left in the caller's (a_p, a_s).
 
     Returns 0, or -1 if a rebuilt neighbour list overflowed its capacity.
     """
@@ -422,11 +423,10 @@ def substeps(
         )
         if over:
             return -2
-        for i in range(a_p.shape[0]):  # the new history becomes the current one
-            for k in range(a_p.shape[1]):
-                a_p[i, k] = b_p[i, k]
-                a_s[i, k, 0] = b_s[i, k, 0]
-                a_s[i, k, 1] = b_s[i, k, 1]
-                a_s[i, k, 2] = b_s[i, k, 2]
+        a_p, b_p = b_p, a_p  # the new history becomes the current one: no copy
+        a_s, b_s = b_s, a_s
         kick(vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed, 0.5 * h)
+    if n_sub % 2 == 1:  # the newest history sits in the caller's b buffers
+        b_p[...] = a_p
+        b_s[...] = a_s
     return 0

@@ -78,6 +78,20 @@ class DEM:
         self._cap = 32
         self._nbr = np.zeros((0, self._cap), np.int64)
         self._count = np.zeros(0, np.int64)
+        self._moved = np.zeros(0)
+        self._fresh = False  # whether the lists match the positions (see invalidate)
+
+    def invalidate(self) -> None:
+        """Say that positions or the sphere set changed outside ``advance``: the next step
+        rebuilds the neighbour lists (they are sorted, so when they are rebuilt never
+        changes a result)."""
+        self._fresh = False
+
+    def _ensure_lists(self, state: ParticleState) -> None:
+        if not self._fresh or self._nbr.shape[0] != len(state):
+            self._moved = np.zeros(len(state))
+            self._rebuild(state, self._moved)
+            self._fresh = True
 
     # -- time step ------------------------------------------------------------------------
     def time_step(self, state: ParticleState) -> float:
@@ -150,8 +164,8 @@ class DEM:
 
     def initialize(self, state: ParticleState) -> None:
         """Contact loads of a fresh state (springs start at zero), before the first step."""
-        moved = np.zeros(len(state))
-        self._rebuild(state, moved)
+        self.invalidate()
+        self._ensure_lists(state)
         new_p = np.empty_like(state.contact_partner)
         new_s = np.empty_like(state.contact_spring)
         self._loads(state, 0.0, state.contact_partner, state.contact_spring, new_p, new_s)
@@ -173,8 +187,7 @@ class DEM:
             dt_dem = self.time_step(state)
         n_sub = max(1, math.ceil(dt_outer / dt_dem * (1.0 - 1e-12)))
         h = dt_outer / n_sub
-        moved = np.zeros(len(state))
-        self._rebuild(state, moved)
+        self._ensure_lists(state)
         buffers = (
             np.empty_like(state.contact_partner),
             np.empty_like(state.contact_spring),
@@ -209,7 +222,7 @@ class DEM:
             *buffers,
             self._nbr,
             self._count,
-            moved,
+            self._moved,
             self._skin(state),
         )
         if code == -1:

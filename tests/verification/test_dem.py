@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from types import SimpleNamespace
 
@@ -211,4 +212,4 @@ def test_oblique_impact_sticking_regime():
     assert oblique_impact(0.1, e, mu) == pytest.approx(beta0, abs=0.01)
     # between the regimes beta falls monotonically with psi
     betas = [oblique_impact(p, e, mu) for p in (0.5, 1.5, 2.5, 4.0)]
-    assert all(a > b for a, b in zip(betas, betas[1:], strict=False))
+    assert all(a > b for a, b in itertools.pairwise(betas))
