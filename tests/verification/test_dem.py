@@ -213,3 +213,23 @@ def test_oblique_impact_sticking_regime():
     # between the regimes beta falls monotonically with psi
     betas = [oblique_impact(p, e, mu) for p in (0.5, 1.5, 2.5, 4.0)]
     assert all(a > b for a, b in itertools.pairwise(betas))
+
+
+def test_fixed_spheres_never_move_and_hold_the_mobile_ones():
+    """A mobile sphere dropped on a fixed one: the fixed one stays bit for bit."""
+    state = ParticleState.from_arrays(
+        [[0.005, 0.5e-3, 0.005], [0.005, 1.6e-3, 0.005]], D, RHO, fixed=[True, False]
+    )
+    dem = DEM((0.01, 0.01, 0.01), CHANNEL, material("linear", 0.5, 0.4), impact_speed=0.2)
+    weight = np.zeros((2, 3))
+    weight[:, 1] = -state.mass * 9.81
+    zero = np.zeros_like(weight)
+    dem.initialize(state)
+    before = state.position[0].copy()
+    for _ in range(1000):  # fall, bounce, come to rest
+        dem.advance(state, weight, zero, 1e-4)
+    np.testing.assert_array_equal(state.position[0], before)
+    assert np.all(state.velocity[0] == 0.0) and np.all(state.contact_force[0] == 0.0)
+    # the mobile sphere rests on top: centre one diameter above (less the static overlap)
+    assert state.position[1, 1] == pytest.approx(0.5e-3 + D, abs=0.01 * D)
+    assert state.contact_force[1, 1] == pytest.approx(state.mass[1] * 9.81, rel=1e-3)
