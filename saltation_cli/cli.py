@@ -333,9 +333,69 @@ def verify(
 def bed(
     case: CaseArg,
     out: Annotated[Path, typer.Option("--out", help="HDF5 file for the bed")] = Path("bed.h5"),
+    threads: Annotated[int, typer.Option("--threads", min=0, help="threads; 0 all")] = 0,
+    as_json: JsonOpt = False,
 ) -> None:
-    """Build or import the bed of a case and report its statistics."""
-    _not_yet("bed", "the bed generator and import are being built", 4)
+    """Build (generate) or import the bed of a case; report it; write HDF5 + XDMF."""
+    from saltation_cli.bed.build import build_bed
+    from saltation_cli.bed.statistics import bed_statistics
+    from saltation_cli.config.resolve import load_case
+    from saltation_cli.io.particles_xdmf import write_spheres_xdmf
+
+    try:
+        rc = load_case(case)
+    except CaseError as exc:
+        _bad_case(exc, as_json, case)
+    if rc.case.particles is None:
+        console.err.print(f"[bold red]error[/]: {case}: particles: the case has no spheres")
+        raise typer.Exit(EXIT_BAD_INPUT)
+    if out.suffix.lower() not in (".h5", ".hdf5"):
+        console.err.print(f"[bold red]error[/]: --out: expected a .h5 file, got {out}")
+        raise typer.Exit(EXIT_BAD_INPUT)
+    _set_threads(threads)
+
+    def progress(stage: str, fraction: float) -> None:
+        if not as_json:
+            console.err.print(f"  {stage}: {100 * fraction:5.1f} %")
+
+    try:
+        spheres, fixed = build_bed(rc, progress)
+    except ValueError as exc:
+        console.err.print(f"[bold red]error[/]: particles: {exc}")
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+    stats = bed_statistics(spheres, rc.case.domain.lengths, fixed=fixed)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    xdmf = write_spheres_xdmf(out, spheres)
+    profile = {
+        "bin_lower": stats["bin_edges"][:-1].tolist(),
+        "bin_upper": stats["bin_edges"][1:].tolist(),
+        "solid_fraction": stats["solid_fraction"].tolist(),
+    }
+    summary = {
+        k: (float(v) if hasattr(v, "dtype") else v)
+        for k, v in stats.items()
+        if k not in ("bin_edges", "solid_fraction", "coordination_per_sphere")
+    }
+    if as_json:
+        _emit_json(
+            {"case": str(case), "out": str(out), "xdmf": str(xdmf), **summary, "profile": profile}
+        )
+        return
+    d = stats["diameter"]
+    console.out.print(
+        f"bed of '{rc.case.case.name}': {stats['count']} spheres ({stats['fixed']} fixed,"
+        f" {stats['mobile']} mobile), crest height k = {stats['crest_height']:.6g} m"
+        f" ({stats['crest_height'] / d:.3f} D), mean surface {stats['mean_surface']:.6g} m,"
+        f" bed solid fraction {stats['bed_solid_fraction']:.3f},"
+        f" coordination {stats['coordination']:.2f}"
+        f" ({stats['coordination_with_walls']:.2f} with walls)"
+    )
+    console.out.print("solid fraction in bins of D/10 (height of the bin centre over D):")
+    for lo, hi, phi in zip(
+        profile["bin_lower"], profile["bin_upper"], profile["solid_fraction"], strict=True
+    ):
+        console.out.print(f"  {0.5 * (lo + hi) / d:6.2f}  {phi:6.3f}")
+    console.out.print(f"wrote {out} and {xdmf} (open the .xdmf in ParaView)")
 
 
 def main() -> None:

@@ -279,8 +279,8 @@ def normal_force(law, params, delta, delta_dot, r_i, r_j, m_eff):
         fe = potential_elastic(delta, r_i, r_j, kp)[0]
         kl = potential_leading_coefficient(kp, r_j)
         f = fe + params[POT_BETA] * np.sqrt(m_eff * kl * delta) * delta_dot
-    else:
-        raise ValueError("unknown contact law id")
+    else:  # unknown id (the registry validates ids; no raise: it would serialise pranges)
+        f = np.nan
     return max(f, 0.0)
 
 
@@ -295,7 +295,7 @@ def normal_stiffness(law, params, delta, r_i, r_j):
         return 1.5 * _hertz_k(params, r_i, r_j) * np.sqrt(delta)
     if law == POTENTIAL:
         return potential_elastic(delta, r_i, r_j, params[POT_KP])[1]
-    raise ValueError("unknown contact law id")
+    return np.nan  # unknown id (validated by the registry; a raise would serialise pranges)
 
 
 @njit(cache=True, inline="always")
@@ -309,7 +309,7 @@ def elastic_energy(law, params, delta, r_i, r_j):
         return 0.4 * _hertz_k(params, r_i, r_j) * delta * delta * np.sqrt(delta)
     if law == POTENTIAL:
         return potential_elastic(delta, r_i, r_j, params[POT_KP])[2]
-    raise ValueError("unknown contact law id")
+    return np.nan  # unknown id (validated by the registry; a raise would serialise pranges)
 
 
 @njit(cache=True, inline="always")
@@ -321,4 +321,4 @@ def leading_coefficient(law, params, r_i, r_j):
         return _hertz_k(params, r_i, r_j), 1.5
     if law == POTENTIAL:
         return potential_leading_coefficient(params[POT_KP], r_j), 2.0
-    raise ValueError("unknown contact law id")
+    return np.nan, np.nan  # unknown id (validated by the registry; no raise in kernels)

@@ -67,10 +67,12 @@ def _contact(
     fn = normal_force(law, params, delta, vn, ri, rj, m_eff)
     # the spring of this pair from the last step, turned into the current tangent plane
     s0 = s1 = s2 = 0.0
-    for k in range(old_partner.shape[1]):
-        if old_partner[i, k] == partner:
-            s0, s1, s2 = old_spring[i, k, 0], old_spring[i, k, 1], old_spring[i, k, 2]
-            break
+    slot = -1
+    for k in range(old_partner.shape[1]):  # no break: a prange body must have one exit
+        if slot < 0 and old_partner[i, k] == partner:
+            slot = k
+    if slot >= 0:
+        s0, s1, s2 = old_spring[i, slot, 0], old_spring[i, slot, 1], old_spring[i, slot, 2]
     mag = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
     sn = s0 * n0 + s1 * n1 + s2 * n2
     s0, s1, s2 = s0 - sn * n0, s1 - sn * n1, s2 - sn * n2
@@ -139,119 +141,117 @@ def contact_loads(
         if fixed[i]:
             force[i, 0] = force[i, 1] = force[i, 2] = 0.0
             torque[i, 0] = torque[i, 1] = torque[i, 2] = 0.0
-            continue
-        ri = radius[i]
-        k = 0
-        for p in range(nbr_count[i]):
-            j = nbr[i, p]
-            d0 = pos[j, 0] - pos[i, 0]
-            d1 = pos[j, 1] - pos[i, 1]
-            d2 = pos[j, 2] - pos[i, 2]
-            if periodic[0]:
-                d0 -= lengths[0] * np.round(d0 / lengths[0])
-            if periodic[1]:
-                d1 -= lengths[1] * np.round(d1 / lengths[1])
-            if periodic[2]:
-                d2 -= lengths[2] * np.round(d2 / lengths[2])
-            dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            delta = ri + radius[j] - dist
-            if delta <= 0.0:
-                continue
-            m_eff = mass[i] if fixed[j] else mass[i] * mass[j] / (mass[i] + mass[j])
-            inv = 1.0 / dist
-            load = _contact(
-                i,
-                j,
-                d0 * inv,
-                d1 * inv,
-                d2 * inv,
-                delta,
-                ri,
-                radius[j],
-                m_eff,
-                vel[j, 0],
-                vel[j, 1],
-                vel[j, 2],
-                omega[j, 0],
-                omega[j, 1],
-                omega[j, 2],
-                vel,
-                omega,
-                law,
-                params,
-                kt_ratio,
-                zeta_t,
-                mu,
-                dt,
-                old_partner,
-                old_spring,
-            )
-            f0 += load[0]
-            f1 += load[1]
-            f2 += load[2]
-            t0 += load[3]
-            t1 += load[4]
-            t2 += load[5]
-            if k < slots:
-                new_partner[i, k] = j
-                new_spring[i, k, 0] = load[6]
-                new_spring[i, k, 1] = load[7]
-                new_spring[i, k, 2] = load[8]
-            k += 1
-        for w in range(walls.shape[0]):
-            axis, side = walls[w, 0], walls[w, 1]
-            x = pos[i, axis]
-            gap = x if side == 0 else lengths[axis] - x
-            delta = ri - gap
-            if delta <= 0.0:
-                continue
-            nn = -1.0 if side == 0 else 1.0
-            n0 = nn if axis == 0 else 0.0
-            n1 = nn if axis == 1 else 0.0
-            n2 = nn if axis == 2 else 0.0
-            load = _contact(
-                i,
-                -2 - w,
-                n0,
-                n1,
-                n2,
-                delta,
-                ri,
-                0.0,
-                mass[i],
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                vel,
-                omega,
-                law,
-                params,
-                kt_ratio,
-                zeta_t,
-                mu,
-                dt,
-                old_partner,
-                old_spring,
-            )
-            f0 += load[0]
-            f1 += load[1]
-            f2 += load[2]
-            t0 += load[3]
-            t1 += load[4]
-            t2 += load[5]
-            if k < slots:
-                new_partner[i, k] = -2 - w
-                new_spring[i, k, 0] = load[6]
-                new_spring[i, k, 1] = load[7]
-                new_spring[i, k, 2] = load[8]
-            k += 1
-        if k > slots:
-            overflow[i] = 1
-        force[i, 0], force[i, 1], force[i, 2] = f0, f1, f2
-        torque[i, 0], torque[i, 1], torque[i, 2] = t0, t1, t2
+        else:
+            ri = radius[i]
+            k = 0
+            for p in range(nbr_count[i]):
+                j = nbr[i, p]
+                d0 = pos[j, 0] - pos[i, 0]
+                d1 = pos[j, 1] - pos[i, 1]
+                d2 = pos[j, 2] - pos[i, 2]
+                if periodic[0]:
+                    d0 -= lengths[0] * np.round(d0 / lengths[0])
+                if periodic[1]:
+                    d1 -= lengths[1] * np.round(d1 / lengths[1])
+                if periodic[2]:
+                    d2 -= lengths[2] * np.round(d2 / lengths[2])
+                dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                delta = ri + radius[j] - dist
+                if delta > 0.0:
+                    m_eff = mass[i] if fixed[j] else mass[i] * mass[j] / (mass[i] + mass[j])
+                    inv = 1.0 / dist
+                    load = _contact(
+                        i,
+                        j,
+                        d0 * inv,
+                        d1 * inv,
+                        d2 * inv,
+                        delta,
+                        ri,
+                        radius[j],
+                        m_eff,
+                        vel[j, 0],
+                        vel[j, 1],
+                        vel[j, 2],
+                        omega[j, 0],
+                        omega[j, 1],
+                        omega[j, 2],
+                        vel,
+                        omega,
+                        law,
+                        params,
+                        kt_ratio,
+                        zeta_t,
+                        mu,
+                        dt,
+                        old_partner,
+                        old_spring,
+                    )
+                    f0 += load[0]
+                    f1 += load[1]
+                    f2 += load[2]
+                    t0 += load[3]
+                    t1 += load[4]
+                    t2 += load[5]
+                    if k < slots:
+                        new_partner[i, k] = j
+                        new_spring[i, k, 0] = load[6]
+                        new_spring[i, k, 1] = load[7]
+                        new_spring[i, k, 2] = load[8]
+                    k += 1
+            for w in range(walls.shape[0]):
+                axis, side = walls[w, 0], walls[w, 1]
+                x = pos[i, axis]
+                gap = x if side == 0 else lengths[axis] - x
+                delta = ri - gap
+                if delta > 0.0:
+                    nn = -1.0 if side == 0 else 1.0
+                    n0 = nn if axis == 0 else 0.0
+                    n1 = nn if axis == 1 else 0.0
+                    n2 = nn if axis == 2 else 0.0
+                    load = _contact(
+                        i,
+                        -2 - w,
+                        n0,
+                        n1,
+                        n2,
+                        delta,
+                        ri,
+                        0.0,
+                        mass[i],
+                        0.0,
+                        0.0,
+                        0.0,
+                        0.0,
+                        0.0,
+                        0.0,
+                        vel,
+                        omega,
+                        law,
+                        params,
+                        kt_ratio,
+                        zeta_t,
+                        mu,
+                        dt,
+                        old_partner,
+                        old_spring,
+                    )
+                    f0 += load[0]
+                    f1 += load[1]
+                    f2 += load[2]
+                    t0 += load[3]
+                    t1 += load[4]
+                    t2 += load[5]
+                    if k < slots:
+                        new_partner[i, k] = -2 - w
+                        new_spring[i, k, 0] = load[6]
+                        new_spring[i, k, 1] = load[7]
+                        new_spring[i, k, 2] = load[8]
+                    k += 1
+            if k > slots:
+                overflow[i] = 1
+            force[i, 0], force[i, 1], force[i, 2] = f0, f1, f2
+            torque[i, 0], torque[i, 1], torque[i, 2] = t0, t1, t2
     return overflow.sum()
 
 
@@ -259,13 +259,12 @@ def contact_loads(
 def kick(vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed, h):
     """v += h (F + F_ext) / m, omega += h (T + T_ext) / I for mobile spheres."""
     for i in prange(vel.shape[0]):
-        if fixed[i]:
-            continue
-        im = h / mass[i]
-        ii = h / inertia[i]
-        for d in range(3):
-            vel[i, d] += im * (force[i, d] + ext_force[i, d])
-            omega[i, d] += ii * (torque[i, d] + ext_torque[i, d])
+        if not fixed[i]:
+            im = h / mass[i]
+            ii = h / inertia[i]
+            for d in range(3):
+                vel[i, d] += im * (force[i, d] + ext_force[i, d])
+                omega[i, d] += ii * (torque[i, d] + ext_torque[i, d])
 
 
 @njit(cache=True, parallel=True)
@@ -275,39 +274,38 @@ def drift(pos, quat, vel, omega, fixed, lengths, periodic, dt, moved):
     ``moved`` accumulates each sphere's displacement since the last neighbour build.
     """
     for i in prange(pos.shape[0]):
-        if fixed[i]:
-            continue
-        d2 = 0.0
-        for d in range(3):
-            step = dt * vel[i, d]
-            x = pos[i, d] + step
-            if periodic[d]:
-                if x < 0.0:
-                    x += lengths[d]
-                elif x >= lengths[d]:
-                    x -= lengths[d]
-            pos[i, d] = x
-            d2 += step * step
-        moved[i] += np.sqrt(d2)
-        # rotation by the angle |omega| dt about omega (exact for constant omega)
-        w0, w1, w2 = omega[i, 0], omega[i, 1], omega[i, 2]
-        wm = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-        if wm > 0.0:
-            half = 0.5 * wm * dt
-            s = np.sin(half) / wm
-            r0, r1, r2, r3 = np.cos(half), w0 * s, w1 * s, w2 * s
-            q0, q1, q2, q3 = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
-            a0 = r0 * q0 - r1 * q1 - r2 * q2 - r3 * q3
-            a1 = r0 * q1 + r1 * q0 + r2 * q3 - r3 * q2
-            a2 = r0 * q2 - r1 * q3 + r2 * q0 + r3 * q1
-            a3 = r0 * q3 + r1 * q2 - r2 * q1 + r3 * q0
-            norm = 1.0 / np.sqrt(a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3)
-            quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3] = (
-                a0 * norm,
-                a1 * norm,
-                a2 * norm,
-                a3 * norm,
-            )
+        if not fixed[i]:
+            d2 = 0.0
+            for d in range(3):
+                step = dt * vel[i, d]
+                x = pos[i, d] + step
+                if periodic[d]:
+                    if x < 0.0:
+                        x += lengths[d]
+                    elif x >= lengths[d]:
+                        x -= lengths[d]
+                pos[i, d] = x
+                d2 += step * step
+            moved[i] += np.sqrt(d2)
+            # rotation by the angle |omega| dt about omega (exact for constant omega)
+            w0, w1, w2 = omega[i, 0], omega[i, 1], omega[i, 2]
+            wm = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+            if wm > 0.0:
+                half = 0.5 * wm * dt
+                s = np.sin(half) / wm
+                r0, r1, r2, r3 = np.cos(half), w0 * s, w1 * s, w2 * s
+                q0, q1, q2, q3 = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+                a0 = r0 * q0 - r1 * q1 - r2 * q2 - r3 * q3
+                a1 = r0 * q1 + r1 * q0 + r2 * q3 - r3 * q2
+                a2 = r0 * q2 - r1 * q3 + r2 * q0 + r3 * q1
+                a3 = r0 * q3 + r1 * q2 - r2 * q1 + r3 * q0
+                norm = 1.0 / np.sqrt(a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3)
+                quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3] = (
+                    a0 * norm,
+                    a1 * norm,
+                    a2 * norm,
+                    a3 * norm,
+                )
 
 
 @njit(cache=True, parallel=True)
@@ -321,12 +319,12 @@ def predict(
             for d in range(3):
                 vel_out[i, d] = vel[i, d]
                 omega_out[i, d] = omega[i, d]
-            continue
-        im = h / mass[i]
-        ii = h / inertia[i]
-        for d in range(3):
-            vel_out[i, d] = vel[i, d] + im * (force[i, d] + ext_force[i, d])
-            omega_out[i, d] = omega[i, d] + ii * (torque[i, d] + ext_torque[i, d])
+        else:
+            im = h / mass[i]
+            ii = h / inertia[i]
+            for d in range(3):
+                vel_out[i, d] = vel[i, d] + im * (force[i, d] + ext_force[i, d])
+                omega_out[i, d] = omega[i, d] + ii * (torque[i, d] + ext_torque[i, d])
 
 
 @njit(cache=True)

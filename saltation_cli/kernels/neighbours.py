@@ -73,45 +73,44 @@ def build_neighbour_list(pos, radius, fixed, lengths, periodic, skin, nbr, nbr_c
     worst = 0
     for i in prange(n):
         nbr_count[i] = 0
-        if fixed[i]:
-            continue
-        ax = np.empty(3, np.int64)
-        ay = np.empty(3, np.int64)
-        az = np.empty(3, np.int64)
-        ci = _cell_of(pos[i, 0], csize[0], nc[0], lengths[0], periodic[0])
-        cj = _cell_of(pos[i, 1], csize[1], nc[1], lengths[1], periodic[1])
-        ck = _cell_of(pos[i, 2], csize[2], nc[2], lengths[2], periodic[2])
-        mx = _axis_cells(ci, nc[0], periodic[0], ax)
-        my = _axis_cells(cj, nc[1], periodic[1], ay)
-        mz = _axis_cells(ck, nc[2], periodic[2], az)
-        count = 0
-        for a in range(mx):
-            for b in range(my):
-                for c in range(mz):
-                    j = head[(ax[a] * nc[1] + ay[b]) * nc[2] + az[c]]
-                    while j >= 0:
-                        if j != i:
-                            d2 = 0.0
-                            for d in range(3):
-                                dd = pos[j, d] - pos[i, d]
-                                if periodic[d]:
-                                    dd -= lengths[d] * np.round(dd / lengths[d])
-                                d2 += dd * dd
-                            reach = radius[i] + radius[j] + skin
-                            if d2 < reach * reach:
-                                if count < cap:
-                                    nbr[i, count] = j
-                                count += 1
-                        j = nxt[j]
-        nbr_count[i] = count
-        if count <= cap:  # insertion sort: the canonical order (few entries)
-            for p in range(1, count):
-                v = nbr[i, p]
-                q = p - 1
-                while q >= 0 and nbr[i, q] > v:
-                    nbr[i, q + 1] = nbr[i, q]
-                    q -= 1
-                nbr[i, q + 1] = v
+        if not fixed[i]:
+            ax = np.empty(3, np.int64)
+            ay = np.empty(3, np.int64)
+            az = np.empty(3, np.int64)
+            ci = _cell_of(pos[i, 0], csize[0], nc[0], lengths[0], periodic[0])
+            cj = _cell_of(pos[i, 1], csize[1], nc[1], lengths[1], periodic[1])
+            ck = _cell_of(pos[i, 2], csize[2], nc[2], lengths[2], periodic[2])
+            mx = _axis_cells(ci, nc[0], periodic[0], ax)
+            my = _axis_cells(cj, nc[1], periodic[1], ay)
+            mz = _axis_cells(ck, nc[2], periodic[2], az)
+            count = 0
+            for a in range(mx):
+                for b in range(my):
+                    for c in range(mz):
+                        j = head[(ax[a] * nc[1] + ay[b]) * nc[2] + az[c]]
+                        while j >= 0:
+                            if j != i:
+                                d2 = 0.0
+                                for d in range(3):
+                                    dd = pos[j, d] - pos[i, d]
+                                    if periodic[d]:
+                                        dd -= lengths[d] * np.round(dd / lengths[d])
+                                    d2 += dd * dd
+                                reach = radius[i] + radius[j] + skin
+                                if d2 < reach * reach:
+                                    if count < cap:
+                                        nbr[i, count] = j
+                                    count += 1
+                            j = nxt[j]
+            nbr_count[i] = count
+            if count <= cap:  # insertion sort: the canonical order (few entries)
+                for p in range(1, count):
+                    v = nbr[i, p]
+                    q = p - 1
+                    while q >= 0 and nbr[i, q] > v:
+                        nbr[i, q + 1] = nbr[i, q]
+                        q -= 1
+                    nbr[i, q + 1] = v
     for i in range(n):
         if nbr_count[i] > worst:
             worst = nbr_count[i]
