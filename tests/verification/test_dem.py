@@ -130,7 +130,7 @@ def test_sliding_sphere_rolls_at_five_sevenths():
     times, vx, slip = (np.array(c) for c in zip(*history, strict=True))
     assert vx[-1] == pytest.approx(5 / 7 * v0, rel=0.01)
     rolling = times[np.argmax(np.abs(slip) < 1e-3 * v0)]
-    assert rolling == pytest.approx(t_roll, rel=0.02)
+    assert rolling == pytest.approx(t_roll, rel=0.01)
 
 
 def test_static_bed_carries_its_weight_and_stays_put():
