@@ -61,8 +61,8 @@ from types import SimpleNamespace
 
 import numpy as np
 from numba import njit
-from scipy.spatial import cKDTree
 
+from saltation_cli.bed.pairs import close_pairs
 from saltation_cli.bed.sphere_file import SphereSet
 from saltation_cli.bed.statistics import contact_pairs, wall_contacts
 from saltation_cli.grid import PERIODIC
@@ -250,26 +250,12 @@ def settle(
 
 # -- water-working ------------------------------------------------------------------------
 def _horizontal(pos, lengths, periodic, reach):
-    """Pairs (both orders) closer than ``reach`` in (x, z) and their (dx, dz, distance)."""
-    flat = pos[:, [0, 2]].copy()
-    box = np.empty(2)
-    for k, a in enumerate((0, 2)):
-        if periodic[a]:
-            flat[:, k] = np.mod(flat[:, k], lengths[a])
-            box[k] = lengths[a]
-        else:
-            flat[:, k] -= flat[:, k].min()
-            box[k] = flat[:, k].max() + 3.0 * reach + 1.0
-    flat = np.minimum(flat, np.nextafter(box, 0.0))
-    pairs = cKDTree(flat, boxsize=box).query_pairs(reach, output_type="ndarray")
-    pairs = np.sort(pairs.astype(np.int64), axis=1)
-    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    """Pairs (both orders) closer than ``reach`` in (x, z) and their horizontal distance."""
+    flat_lengths = (lengths[0], lengths[2])
+    pairs, d = close_pairs(pos[:, [0, 2]], flat_lengths, (periodic[0], periodic[2]), reach)
     i = np.concatenate([pairs[:, 0], pairs[:, 1]])
     j = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    d = flat[j] - flat[i]
-    for k, a in enumerate((0, 2)):
-        if periodic[a]:
-            d[:, k] -= box[k] * np.round(d[:, k] / box[k])
+    d = np.concatenate([d, -d])
     return i, j, np.hypot(d[:, 0], d[:, 1])
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from saltation_cli.bed.pairs import close_pairs
 from saltation_cli.bed.sphere_file import SphereSet
 
 CONTACT_TOLERANCE = 0.02  # a contact: centre distance < (Ri + Rj)(1 + tol), wall gap < R tol
@@ -92,25 +93,7 @@ def contact_pairs(
     if len(pos) < 2:
         return np.zeros((0, 2), np.int64), np.zeros(0)
     reach = 2.0 * float(radius.max()) * (1.0 + tolerance)
-    lengths = np.asarray(lengths, dtype=np.float64)
-    box = np.empty(3)
-    for a in range(3):
-        if periodic[a]:
-            pos[:, a] = np.mod(pos[:, a], lengths[a])
-            box[a] = lengths[a]
-        else:
-            pos[:, a] -= pos[:, a].min()
-            box[a] = pos[:, a].max() + 3.0 * reach + 1.0
-    pos = np.minimum(pos, np.nextafter(box, 0.0))
-    pairs = cKDTree(pos, boxsize=box).query_pairs(reach, output_type="ndarray")
-    if pairs.size == 0:
-        return np.zeros((0, 2), np.int64), np.zeros(0)
-    pairs = np.sort(pairs.astype(np.int64), axis=1)
-    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
-    delta = pos[pairs[:, 1]] - pos[pairs[:, 0]]
-    for a in range(3):
-        if periodic[a]:
-            delta[:, a] -= box[a] * np.round(delta[:, a] / box[a])
+    pairs, delta = close_pairs(pos, np.asarray(lengths, dtype=np.float64), periodic, reach)
     dist = np.linalg.norm(delta, axis=1)
     touching = dist < (radius[pairs[:, 0]] + radius[pairs[:, 1]]) * (1.0 + tolerance)
     return pairs[touching], dist[touching]

@@ -248,28 +248,14 @@ def _check_spheres_in_box(case: Case, spheres: SphereSet, found: _Findings) -> N
 def _check_overlaps(case: Case, spheres: SphereSet, found: _Findings) -> None:
     if len(spheres) < 2:
         return
-    from scipy.spatial import cKDTree
+    from saltation_cli.bed.pairs import close_pairs
 
     lengths = np.asarray(case.domain.lengths, dtype=np.float64)
     periodic = [case.domain.boundaries.periodic(a) for a in AXES]
-    pos = spheres.position.copy()
-    box = np.empty(3)
     reach = float(spheres.diameter.max())
-    for axis in range(3):
-        if periodic[axis]:
-            pos[:, axis] = np.mod(pos[:, axis], lengths[axis])
-            box[axis] = lengths[axis]
-        else:  # a box too large to wrap within the search radius
-            pos[:, axis] -= pos[:, axis].min()
-            box[axis] = pos[:, axis].max() + 3.0 * reach + 1.0
-    pos = np.minimum(pos, np.nextafter(box, 0.0))
-    pairs = cKDTree(pos, boxsize=box).query_pairs(reach, output_type="ndarray")
+    pairs, delta = close_pairs(spheres.position, lengths, periodic, reach)
     if pairs.size == 0:
         return
-    delta = pos[pairs[:, 0]] - pos[pairs[:, 1]]
-    for axis in range(3):
-        if periodic[axis]:
-            delta[:, axis] -= box[axis] * np.round(delta[:, axis] / box[axis])
     dist = np.linalg.norm(delta, axis=1)
     d_i, d_j = spheres.diameter[pairs[:, 0]], spheres.diameter[pairs[:, 1]]
     overlap = (0.5 * (d_i + d_j) - dist) / np.minimum(d_i, d_j)
