@@ -1,0 +1,48 @@
+"""Solid volume fraction: sphere volume recovered, inside 1 and outside 0, periodic wrap."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC, StaggeredGrid
+from saltation_cli.particles.volume_fraction import solid_fraction
+
+CHANNEL = (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC)
+
+
+def volume_error(d_over_dx: int, seed: int = 0) -> float:
+    """Relative error of the integrated fraction of a D = 1 sphere, off-grid centre."""
+    n = 3 * d_over_dx
+    grid = StaggeredGrid((n, n, n), (3.0, 3.0, 3.0), CHANNEL)
+    centre = 1.5 + np.random.default_rng(seed).uniform(-0.3, 0.3, 3)
+    alpha = solid_fraction(grid, centre[None, :], np.array([0.5]))
+    inner = alpha[1:-1, 1:-1, 1:-1]
+    assert inner.max() == 1.0 and inner.min() == 0.0
+    assert np.all((inner >= 0) & (inner <= 1))
+    return alpha.sum() * grid.cell_volume / (math.pi / 6) - 1.0
+
+
+def test_sphere_volume_converges_at_second_order():
+    errors = [abs(volume_error(d)) for d in (8, 16, 32)]
+    assert errors[1] < 0.006  # 0.5 % at the paper's D/dx = 16
+    assert errors[0] / errors[1] >= 3.6 and errors[1] / errors[2] >= 3.6
+
+
+def test_centre_cells_are_solid_and_far_cells_fluid():
+    grid = StaggeredGrid((32, 32, 32), (2.0, 2.0, 2.0), CHANNEL)
+    alpha = solid_fraction(grid, np.array([[1.0, 1.0, 1.0]]), np.array([0.5]))
+    assert alpha[16, 16, 16] == 1.0 and alpha[17, 17, 17] == 1.0
+    assert alpha[2, 2, 2] == 0.0
+
+
+def test_periodic_wrap_keeps_the_volume():
+    grid = StaggeredGrid((32, 32, 32), (2.0, 2.0, 2.0), CHANNEL)
+    inside = solid_fraction(grid, np.array([[1.0, 1.0, 1.0]]), np.array([0.5]))
+    wrapped = solid_fraction(grid, np.array([[0.1, 1.0, 1.9]]), np.array([0.5]))
+    assert wrapped.sum() == pytest.approx(inside.sum(), rel=1e-3)
+    # a sphere cut by the bed wall keeps only its part inside the box
+    cut = solid_fraction(grid, np.array([[1.0, 0.0, 1.0]]), np.array([0.5]))
+    assert cut.sum() == pytest.approx(0.5 * inside.sum(), rel=0.02)
