@@ -1,10 +1,10 @@
 """Cost model behind ``saltate validate``: memory and core-hours a case will take.
 
-The figures are per-unit costs measured by ``saltate bench`` and recorded in
-``benchmarks/README.md``. Until saltate has measured its own, the time figures are the
-compiled reference solvers' (SPEC §6: CP3d ``channel2nd`` 59 ns/cell/step single phase and
-``channelACM`` 139 ns/cell/step with resolved spheres, one core, this 2-core machine), which
-saltate aims to match; ``basis`` says which figures are in use.
+The time figures are per-unit costs measured by ``saltate bench`` and recorded in
+``benchmarks/README.md``: the single-phase step by scheme; for phases with resolved spheres
+the ratio of the compiled reference solver (SPEC §6: CP3d ``channelACM`` 139 over
+``channel2nd`` 59 ns/cell/step) until saltate's own particle-laden step is measured.
+``basis`` says which figures are in use.
 """
 
 from __future__ import annotations
@@ -23,22 +23,27 @@ BYTES_PER_CONTACT = 8 * 8  # pair ids, tangential spring, age
 
 @dataclass(frozen=True)
 class CostFigures:
-    """Core-nanoseconds per unit of work, and where the figures come from."""
+    """Core-nanoseconds per cell per step, by scheme, and where the figures come from."""
 
-    fluid_ns_per_cell_step: float
-    laden_ns_per_cell_step: float
+    fluid_ns_per_cell_step: dict[str, float]
+    laden_factor: float
     basis: str
     label: str
 
 
-REFERENCE_FIGURES = CostFigures(
-    fluid_ns_per_cell_step=59.0,
-    laden_ns_per_cell_step=139.0,
+MEASURED_FIGURES = CostFigures(
+    # saltate bench fluid, 256x128x128, 1 thread (benchmarks/README.md, 2026-12-13)
+    fluid_ns_per_cell_step={"ab2": 61.2, "rk3": 176.8},
+    # resolved spheres: CP3d's ratio channelACM / channel2nd = 139 / 59 until saltate's
+    # own particle-laden step is measured
+    laden_factor=139.0 / 59.0,
     basis=(
-        "compiled reference solvers on this class of machine (CP3d: 59 core-ns/cell/step"
-        " single phase, 139 with resolved spheres; SPEC §6); no saltate benchmark recorded yet"
+        "saltate bench fluid on this 2-core machine (256x128x128, 1 thread: AB2 61.2,"
+        " RK3 176.8 core-ns/cell/step; benchmarks/README.md); phases with resolved spheres"
+        " scaled by CP3d's particle-laden/single-phase ratio 139/59 until the IBM step is"
+        " measured; the bed phase's DEM settling is not counted"
     ),
-    label="CP3d reference figures; no saltate benchmark yet",
+    label="saltate bench fluid figures; spheres scaled by CP3d's ratio",
 )
 
 
@@ -57,7 +62,9 @@ def memory_bytes(
     return int(fluid + solid + BYTES_PER_CONTACT * contacts)
 
 
-def core_hours(cell_steps: float, laden: bool, figures: CostFigures = REFERENCE_FIGURES) -> float:
+def core_hours(
+    cell_steps: float, laden: bool, scheme: str = "ab2", figures: CostFigures = MEASURED_FIGURES
+) -> float:
     """Core-hours of ``cell_steps`` (cells x steps), single phase or with resolved spheres."""
-    ns = figures.laden_ns_per_cell_step if laden else figures.fluid_ns_per_cell_step
+    ns = figures.fluid_ns_per_cell_step[scheme] * (figures.laden_factor if laden else 1.0)
     return cell_steps * ns * 1e-9 / 3600.0

@@ -179,13 +179,15 @@ def _time_and_cost(rc: ResolvedCase, out: dict[str, Any]) -> None:
             entry.update(grid=list(cells), duration_s=seconds, dt=step, steps=steps)
             entry["duration_T"] = seconds / big_t if big_t else None
             total_steps += steps
-            core_hours += cost.core_hours(steps * math.prod(cells), laden)
+            core_hours += cost.core_hours(
+                steps * math.prod(cells), laden, str(case.numerics.scheme)
+            )
         phases.append(entry)
     out["phases"] = phases
     out["total_steps"] = total_steps
     out["cost_core_hours"] = core_hours
-    out["cost_basis"] = cost.REFERENCE_FIGURES.basis
-    out["cost_basis_short"] = cost.REFERENCE_FIGURES.label
+    out["cost_basis"] = cost.MEASURED_FIGURES.basis
+    out["cost_basis_short"] = cost.MEASURED_FIGURES.label
     particles = out["particles"]["total"]
     out["memory_bytes"] = (
         cost.memory_bytes(
