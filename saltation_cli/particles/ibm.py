@@ -1,0 +1,283 @@
+"""Direct-forcing immersed boundary coupling of the resolved spheres (Uhlmann 2005).
+
+Pieces: the Lagrangian marker set of all spheres (:class:`MarkerSet`), the iterative
+(multi-)direct forcing that drives the fluid velocity at the markers towards the rigid-body
+velocity (:func:`direct_forcing`), and the IBM force and torque on each sphere
+(:func:`hydrodynamic_load`). The interpolation/spreading kernels and their conventions are
+in ``saltation_cli/kernels/ibm.py``.
+
+Sign convention (used throughout): the marker force ``F_l`` [m/s^2] is the force per unit
+fluid mass exerted BY the particle ON the fluid, ``F_l = (V_l - U_l) / dt``. The force of
+the fluid on the particle is therefore ``-rho_f sum_l F_l dV_l``: a fixed sphere in a flow
+along +x has ``U_l > V_l = 0``, so ``F_l`` points along -x and the drag along +x.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from saltation_cli.kernels.halo import fill_velocity_halo
+from saltation_cli.kernels.ibm import interpolate_face, spread_face
+from saltation_cli.particles.markers import sphere_markers
+
+
+def _wrap(positions: np.ndarray, lengths, periodic) -> np.ndarray:
+    """Wrap positions into [0, L) on the periodic axes (in place; returned)."""
+    if lengths is None or periodic is None:
+        return positions
+    per = np.asarray(periodic, dtype=bool)
+    length = np.asarray(lengths, dtype=float)
+    for a in np.flatnonzero(per):
+        positions[:, a] = np.mod(positions[:, a], length[a])
+        positions[positions[:, a] >= length[a], a] = 0.0  # mod rounding up to L
+    return positions
+
+
+@dataclass
+class MarkerSet:
+    """The Lagrangian markers of all resolved spheres.
+
+    Attributes
+    ----------
+    positions : (M, 3) absolute marker positions X_l [m] (wrapped into the box on periodic
+        axes when built with ``lengths``/``periodic``).
+    weights : (M,) volume weights dV_l [m^3].
+    owner : (M,) int64, the index of the sphere each marker belongs to.
+    offsets : (M, 3) X_l - x_p, the marker position relative to its sphere centre (not
+        wrapped); used for rigid-body marker velocities.
+    """
+
+    positions: np.ndarray
+    weights: np.ndarray
+    owner: np.ndarray
+    offsets: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.weights)
+
+    @classmethod
+    def from_spheres(
+        cls,
+        centres: np.ndarray,
+        radii: np.ndarray,
+        dx: float,
+        *,
+        retraction: float = 0.0,
+        count: int | None = None,
+        skip: np.ndarray | None = None,
+        lengths=None,
+        periodic=None,
+    ) -> MarkerSet:
+        """Markers of every sphere (:func:`~saltation_cli.particles.markers.sphere_markers`).
+
+        Parameters
+        ----------
+        centres : (P, 3) sphere centres [m]; radii : (P,) [m]; dx : grid spacing [m].
+        retraction, count : passed to ``sphere_markers`` (``count=None``: Uhlmann's count).
+        skip : optional (M,) bool over the full marker list (spheres in order); markers where
+            it is True are dropped (e.g. :func:`~saltation_cli.particles.markers.buried_mask`
+            of an unfiltered set).
+        lengths, periodic : (3,) box lengths and periodic flags; when both are given the
+            positions are wrapped into [0, L) on periodic axes.
+        """
+        centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+        radii = np.asarray(radii, dtype=float).reshape(-1)
+        if len(radii) != len(centres):
+            raise ValueError("centres and radii differ in length")
+        offs, wts, own = [], [], []
+        for p, r in enumerate(radii):
+            o, w = sphere_markers(float(r), dx, count=count, retraction=retraction)
+            offs.append(o)
+            wts.append(w)
+            own.append(np.full(len(w), p, dtype=np.int64))
+        if offs:
+            offsets = np.concatenate(offs)
+            weights = np.concatenate(wts)
+            owner = np.concatenate(own)
+        else:
+            offsets, weights, owner = np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64)
+        positions = centres[owner] + offsets
+        out = cls(_wrap(positions, lengths, periodic), weights, owner, offsets)
+        if skip is not None:
+            skip = np.asarray(skip, dtype=bool)
+            if skip.shape != (len(out),):
+                raise ValueError(f"skip has shape {skip.shape}, expected ({len(out)},)")
+            out = out.select(~skip)
+        return out
+
+    def select(self, keep: np.ndarray) -> MarkerSet:
+        """A new set holding only the markers where the bool mask ``keep`` is True."""
+        keep = np.asarray(keep, dtype=bool)
+        return MarkerSet(
+            np.ascontiguousarray(self.positions[keep]),
+            self.weights[keep].copy(),
+            self.owner[keep].copy(),
+            self.offsets[keep].copy(),
+        )
+
+    def rigid_velocity(self, velocity: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """(M, 3) marker velocities ``V_l = u_p + omega_p x (X_l - x_p)`` of rigid spheres."""
+        velocity = np.asarray(velocity, dtype=float).reshape(-1, 3)
+        omega = np.asarray(omega, dtype=float).reshape(-1, 3)
+        return velocity[self.owner] + np.cross(omega[self.owner], self.offsets)
+
+
+class ForcingResult(NamedTuple):
+    """Outcome of :func:`direct_forcing`.
+
+    max_slip : max_l |V_l - U_l| after the last sweep (Euclidean norm over components).
+    history : (sweeps + 1,) max slip before the first sweep (index 0) and after each sweep
+        s (index s); ``history[-1] == max_slip``.
+    marker_force : (M, 3) the marker forces F_l [m/s^2] summed over the sweeps.
+    """
+
+    max_slip: float
+    history: np.ndarray
+    marker_force: np.ndarray
+
+
+def _interpolate_all(vel, pos, inv_h, h, kernel_id, per, lengths, out):
+    for c in range(3):
+        interpolate_face(vel[c], c, pos, inv_h, h, kernel_id, per, lengths, out[:, c])
+
+
+def direct_forcing(
+    vel: np.ndarray,
+    grid,
+    markers: MarkerSet,
+    marker_velocity: np.ndarray,
+    dt: float,
+    sweeps: int,
+    kernel_id: int,
+    force_out: np.ndarray,
+) -> ForcingResult:
+    r"""Iterative (multi-)direct forcing of the velocity at the markers, in place.
+
+    Each sweep :math:`s = 1..K` and each component :math:`c` does (Uhlmann 2005, made
+    iterative as in Breugem 2012 and the multi-direct forcing of Kempe & Fröhlich 2012):
+
+    .. math::
+
+        U_{l,c} &= \sum_{\mathbf{x}} u_c(\mathbf{x})\,
+                   \delta_h(\mathbf{x} - \mathbf{X}_l)\,\Delta x\,\Delta y\,\Delta z, \\
+        F_{l,c} &= (V_{l,c} - U_{l,c}) / \Delta t, \\
+        f_c(\mathbf{x}) &= \sum_l F_{l,c}\,\delta_h(\mathbf{x} - \mathbf{X}_l)\,\Delta V_l, \\
+        u_c &\leftarrow u_c + \Delta t\, f_c, \qquad
+        f^{\mathrm{tot}}_c \leftarrow f^{\mathrm{tot}}_c + f_c,
+
+    with the ghost layers refilled after every sweep. Neighbouring markers share grid
+    points, so one sweep leaves a slip; the sweeps reduce it towards zero.
+
+    Parameters
+    ----------
+    vel : (3, nx+2, ny+2, nz+2) staggered velocity with ghosts (the predictor); updated in
+        place, ghosts refilled on return.
+    grid : :class:`~saltation_cli.grid.StaggeredGrid`.
+    markers : the markers (positions, weights dV_l).
+    marker_velocity : (M, 3) the desired velocities V_l (e.g. ``markers.rigid_velocity``).
+    dt : the time step (or sub-step) [s] the forcing acts over.
+    sweeps : the number K of forcing sweeps (K = 0 only measures the slip).
+    kernel_id : delta kernel id (``saltation_cli.kernels.delta.KERNELS``).
+    force_out : array shaped like ``vel``; the Eulerian force density
+        :math:`\sum_s f_c` [m/s^2] is ADDED into it (only the unknowns of periodic axes; on
+        wall axes the clipped stencil may write ghost/wall entries, which the halo fill then
+        overrides in ``vel``: keep markers a kernel half-width from walls).
+
+    Returns
+    -------
+    ForcingResult
+        ``(max_slip, history, marker_force)``; ``marker_force`` is what
+        :func:`hydrodynamic_load` takes.
+
+    References
+    ----------
+    M. Uhlmann, An immersed boundary method with direct forcing for the simulation of
+    particulate flows, J. Comput. Phys. 209 (2005) 448-476.
+    W.-P. Breugem, A second-order accurate immersed boundary method for fully resolved
+    simulations of particle-laden flows, J. Comput. Phys. 231 (2012) 4469-4498.
+    T. Kempe, J. Fröhlich, An improved immersed boundary method with direct forcing for the
+    simulation of particle laden flows, J. Comput. Phys. 231 (2012) 3663-3684.
+    """
+    if vel.shape != (3, *grid.shape) or force_out.shape != vel.shape:
+        raise ValueError("vel and force_out must be shaped (3, *grid.shape)")
+    if dt <= 0.0 or sweeps < 0:
+        raise ValueError("need dt > 0 and sweeps >= 0")
+    h = np.asarray(grid.spacing, dtype=float)
+    inv_h = 1.0 / h
+    per = np.asarray(grid.periodic, dtype=np.bool_)
+    lengths = np.asarray(grid.lengths, dtype=float)
+    pos = np.ascontiguousarray(markers.positions, dtype=float)
+    dv = np.ascontiguousarray(markers.weights, dtype=float)
+    target = np.asarray(marker_velocity, dtype=float).reshape(len(dv), 3)
+
+    m = len(dv)
+    u_l = np.empty((m, 3))
+    f_l = np.empty(m)
+    marker_force = np.zeros((m, 3))
+    history = np.empty(sweeps + 1)
+
+    fill_velocity_halo(vel, grid.faces)
+    for s in range(sweeps + 1):
+        # the components are separate arrays, so interpolating all three first equals the
+        # per-component interpolate/force order of a sweep
+        _interpolate_all(vel, pos, inv_h, h, kernel_id, per, lengths, u_l)
+        slip = target - u_l
+        history[s] = float(np.sqrt((slip * slip).sum(axis=1)).max()) if m else 0.0
+        if s == sweeps:
+            break
+        for c in range(3):
+            f_l[:] = slip[:, c] / dt
+            marker_force[:, c] += f_l
+            spread_face(f_l, dv, c, pos, inv_h, h, kernel_id, per, lengths, force_out[c])
+            f_l *= dt  # u_c += dt f_c, spread directly (no full-grid pass)
+            spread_face(f_l, dv, c, pos, inv_h, h, kernel_id, per, lengths, vel[c])
+        fill_velocity_halo(vel, grid.faces)
+    return ForcingResult(float(history[-1]), history, marker_force)
+
+
+def hydrodynamic_load(
+    marker_force: np.ndarray,
+    markers: MarkerSet,
+    centres: np.ndarray,
+    *,
+    rho_f: float = 1.0,
+    lengths=None,
+    periodic=None,
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""IBM force and torque of the fluid on each sphere.
+
+    .. math::
+
+        \mathbf{F}_p = -\rho_f \sum_{l \in p} \mathbf{F}_l\,\Delta V_l, \qquad
+        \mathbf{T}_p = -\rho_f \sum_{l \in p} (\mathbf{X}_l - \mathbf{x}_p)
+                       \times \mathbf{F}_l\,\Delta V_l,
+
+    with :math:`\mathbf{F}_l` the marker forces summed over the sweeps
+    (``ForcingResult.marker_force``) and the minimum image of :math:`\mathbf{X}_l -
+    \mathbf{x}_p` on periodic axes (when ``lengths`` and ``periodic`` are given; otherwise
+    plain differences). Sign: a fixed sphere in a flow along +x gets a force along +x.
+    This is the IBM part only: the rate of change of the fluid momentum inside the particle
+    (:math:`\rho_f\,\mathrm{d}/\mathrm{d}t \int_{V_p} \mathbf{u}\,\mathrm{d}V`, Uhlmann 2005
+    eq. 19-20; Breugem 2012) is the caller's to add.
+
+    Returns
+    -------
+    force, torque : (P, 3) arrays [N] and [N m], P = ``len(centres)``.
+    """
+    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+    n_p = len(centres)
+    fdv = np.asarray(marker_force, dtype=float).reshape(-1, 3) * markers.weights[:, None]
+    r = markers.positions - centres[markers.owner]
+    if lengths is not None and periodic is not None:
+        per = np.asarray(periodic, dtype=bool)
+        length = np.asarray(lengths, dtype=float)
+        r[:, per] -= length[per] * np.round(r[:, per] / length[per])
+    torque_l = np.cross(r, fdv)
+    force = np.zeros((n_p, 3))
+    torque = np.zeros((n_p, 3))
+    np.add.at(force, markers.owner, fdv)
+    np.add.at(torque, markers.owner, torque_l)
+    return -rho_f * force, -rho_f * torque

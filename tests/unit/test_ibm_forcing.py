@@ -1,0 +1,189 @@
+"""Iterative direct forcing (particles/ibm.py): slip reduction over the sweeps, momentum
+bookkeeping of the spread force, zero forcing for a sphere moving with the flow, and the
+sign/symmetry of the IBM force and torque on the sphere."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from saltation_cli.grid import StaggeredGrid
+from saltation_cli.kernels import delta as dl
+from saltation_cli.kernels.halo import NO_SLIP, PERIODIC
+from saltation_cli.particles.ibm import MarkerSet, direct_forcing, hydrodynamic_load
+from saltation_cli.particles.markers import buried_mask
+
+N = 24
+DX = 1.0 / N
+DT = 1e-3
+GRID = StaggeredGrid((N, N, N), (1.0, 1.0, 1.0), (PERIODIC,) * 6)
+CENTRE = np.array([[0.5, 0.5, 0.5]])  # on an x-face, a y- and z-centre of the u grid
+
+
+def uniform_flow(u=(1.0, 0.0, 0.0), grid=GRID):
+    vel = grid.new_velocity()
+    for c in range(3):
+        vel[c] = u[c]
+    return vel
+
+
+def fixed_sphere(diameter_cells, grid=GRID, centre=CENTRE):
+    return MarkerSet.from_spheres(
+        centre, [0.5 * diameter_cells * DX], DX, lengths=grid.lengths, periodic=grid.periodic
+    )
+
+
+@pytest.mark.parametrize("kid", [dl.KERNEL_ROMA3, dl.KERNEL_PESKIN4])
+@pytest.mark.parametrize("diameter", [8, 12])
+def test_slip_falls_over_sweeps(diameter, kid):
+    ms = fixed_sphere(diameter)
+    vel = uniform_flow()
+    fo = np.zeros_like(vel)
+    res = direct_forcing(vel, GRID, ms, np.zeros((len(ms), 3)), DT, 5, kid, fo)
+    h = res.history
+    assert h[0] == pytest.approx(1.0, abs=1e-12)  # partition of unity: U_l = 1
+    assert h[1] < 0.7  # one sweep (Uhlmann 2005): roma3 ~0.51, peskin4 ~0.63
+    assert np.all(np.diff(h) < 0.0)  # monotone over 1..5 sweeps
+    # measured h[1]/h[5]: roma3 ~10.7 (D=8), ~9.9 (D=12); peskin4 ~6.1
+    assert h[1] / h[5] > 5.0
+    assert res.max_slip == h[-1]
+    # the returned slip is that of the updated field
+    res0 = direct_forcing(vel, GRID, ms, np.zeros((len(ms), 3)), DT, 0, kid, np.zeros_like(vel))
+    assert res0.max_slip == pytest.approx(res.max_slip, rel=1e-12)
+
+
+def test_marker_force_matches_fluid_change():
+    """u_new - u_old == dt * force_out, and the per-marker forces add up over the sweeps."""
+    ms = fixed_sphere(8)
+    vel = uniform_flow()
+    fo = np.zeros_like(vel)
+    res = direct_forcing(vel, GRID, ms, np.zeros((len(ms), 3)), DT, 3, dl.KERNEL_ROMA3, fo)
+    np.testing.assert_allclose(
+        vel - 1.0 * (np.arange(3) == 0)[:, None, None, None], DT * fo, atol=1e-12
+    )
+    assert np.abs(res.marker_force[:, 1:]).max() == 0.0  # v = w = 0 = V: nothing to force
+
+
+@pytest.mark.parametrize("kid", [dl.KERNEL_ROMA3, dl.KERNEL_PESKIN4])
+def test_spread_momentum_bookkeeping(kid):
+    rng = np.random.default_rng(3)
+    ms = fixed_sphere(8, centre=np.array([[0.43, 0.61, 0.02]]))  # straddles a periodic edge
+    vel = GRID.new_velocity()
+    vel[:, 1:-1, 1:-1, 1:-1] = rng.normal(size=(3, N, N, N))
+    target = rng.normal(size=(len(ms), 3))
+    fo = np.zeros_like(vel)
+    res = direct_forcing(vel, GRID, ms, target, DT, 4, kid, fo)
+    total_grid = fo[:, 1:-1, 1:-1, 1:-1].sum(axis=(1, 2, 3)) * GRID.cell_volume
+    total_markers = (res.marker_force * ms.weights[:, None]).sum(axis=0)
+    np.testing.assert_allclose(total_grid, total_markers, rtol=1e-12)
+    np.testing.assert_allclose(fo[:, 0], 0.0)  # periodic axes: ghosts never written
+    force, _ = hydrodynamic_load(res.marker_force, ms, CENTRE)
+    np.testing.assert_allclose(force[0], -total_markers, rtol=1e-12)
+
+
+def test_sphere_moving_with_the_flow_is_not_forced():
+    u = (1.0, 0.3, -0.2)
+    ms = fixed_sphere(12)
+    vel = uniform_flow(u)
+    fo = np.zeros_like(vel)
+    target = np.tile(u, (len(ms), 1))
+    res = direct_forcing(vel, GRID, ms, target, DT, 5, dl.KERNEL_ROMA3, fo)
+    assert res.history.max() < 1e-13
+    assert np.abs(fo).max() * DT < 1e-13
+    np.testing.assert_allclose(
+        vel[:, 1:-1, 1:-1, 1:-1], uniform_flow(u)[:, 1:-1, 1:-1, 1:-1], atol=1e-14
+    )
+
+
+def test_rigid_velocity_translation_and_rotation():
+    ms = fixed_sphere(8)
+    omega = np.array([[0.0, 0.0, 2.0]])
+    v = ms.rigid_velocity([[1.0, 0.0, 0.0]], omega)
+    np.testing.assert_allclose(v, np.array([1.0, 0.0, 0.0]) + np.cross(omega[0], ms.offsets))
+
+
+def test_drag_sign_and_symmetric_torque():
+    """Fixed sphere, fluid at +x: the force of the fluid on the sphere points along +x."""
+    ms = fixed_sphere(8)
+    vel = uniform_flow()
+    res = direct_forcing(
+        vel, GRID, ms, np.zeros((len(ms), 3)), DT, 5, dl.KERNEL_ROMA3, np.zeros_like(vel)
+    )
+    force, torque = hydrodynamic_load(
+        res.marker_force, ms, CENTRE, lengths=GRID.lengths, periodic=GRID.periodic
+    )
+    r = 4 * DX
+    assert force[0, 0] > 0.0
+    assert np.abs(force[0, 1:]).max() < 1e-12 * force[0, 0]
+    # Fibonacci lattice: symmetric only approximately
+    assert np.abs(torque).max() < 1e-3 * force[0, 0] * r
+
+    # exactly point-symmetric marker set (X, -X) about a symmetry point of the u grid
+    half = ms.select(np.arange(len(ms)) < len(ms) // 2)
+    offsets = np.concatenate([half.offsets, -half.offsets])
+    sym = MarkerSet(
+        CENTRE + offsets,
+        np.concatenate([half.weights, half.weights]),
+        np.zeros(len(offsets), np.int64),
+        offsets,
+    )
+    vel = uniform_flow()
+    res = direct_forcing(
+        vel, GRID, sym, np.zeros((len(sym), 3)), DT, 5, dl.KERNEL_ROMA3, np.zeros_like(vel)
+    )
+    force, torque = hydrodynamic_load(res.marker_force, sym, CENTRE)
+    assert force[0, 0] > 0.0
+    assert np.abs(torque).max() < 1e-10 * force[0, 0] * r
+
+
+def test_load_uses_the_minimum_image():
+    """A sphere across the periodic x edge carries the same force and torque as inside."""
+    inside = np.array([[0.5, 0.5, 0.5]])
+    edge = np.array([[0.0, 0.5, 0.5]])  # same grid alignment, shifted by half the box
+    loads = []
+    for c in (inside, edge):
+        ms = fixed_sphere(8, centre=c)
+        vel = uniform_flow((1.0, 0.2, 0.0))
+        target = ms.rigid_velocity([[0.0, 0.0, 0.0]], [[0.0, 0.0, 3.0]])
+        res = direct_forcing(vel, GRID, ms, target, DT, 3, dl.KERNEL_ROMA3, np.zeros_like(vel))
+        loads.append(
+            hydrodynamic_load(res.marker_force, ms, c, lengths=GRID.lengths, periodic=GRID.periodic)
+        )
+    for a, b in zip(loads[0], loads[1], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(a).max())
+    assert loads[0][1][0, 2] < 0.0  # spinning about +z in fluid: the fluid resists
+
+
+def test_from_spheres_wrap_and_skip():
+    grid = StaggeredGrid(
+        (N, N, N), (1.0, 1.0, 1.0), (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
+    )
+    centres = np.array([[0.02, 0.3, 0.5], [0.12, 0.3, 0.5]])
+    radii = np.array([0.1, 0.1])
+    full = MarkerSet.from_spheres(centres, radii, DX, lengths=grid.lengths, periodic=grid.periodic)
+    assert full.positions[:, 0].min() >= 0.0 and full.positions[:, 0].max() < 1.0
+    assert np.bincount(full.owner).tolist() == [len(full) // 2] * 2
+    np.testing.assert_allclose(
+        full.offsets,
+        full.positions
+        - centres[full.owner]
+        - np.array([1.0, 0.0, 0.0]) * (full.positions[:, :1] > 0.5),
+    )
+    mask = buried_mask(
+        centres,
+        radii,
+        full.positions,
+        full.owner,
+        wall_y=None,
+        periodic=grid.periodic,
+        lengths=grid.lengths,
+    )
+    assert 0 < mask.sum() < len(full)
+    kept = MarkerSet.from_spheres(
+        centres, radii, DX, skip=mask, lengths=grid.lengths, periodic=grid.periodic
+    )
+    assert len(kept) == len(full) - mask.sum()
+    np.testing.assert_array_equal(kept.positions, full.positions[~mask])
+    np.testing.assert_array_equal(kept.owner, full.owner[~mask])
+    with pytest.raises(ValueError, match="skip"):
+        MarkerSet.from_spheres(centres, radii, DX, skip=mask[:-1])
