@@ -72,10 +72,6 @@ class StaggeredGrid:
         nx, ny, nz = self.cells
         return nx * ny * nz
 
-    def face_codes(self) -> np.ndarray:
-        """The six face codes as an int64 array, for kernels."""
-        return np.asarray(self.faces, dtype=np.int64)
-
     def centres(self, axis: int) -> np.ndarray:
         """Cell-centre coordinates along ``axis`` for stored indices 0..n+1 (ghosts included)."""
         n, h = self.cells[axis], self.spacing[axis]
@@ -85,10 +81,6 @@ class StaggeredGrid:
         """Face coordinates along ``axis`` for stored indices 0..n+1."""
         n, h = self.cells[axis], self.spacing[axis]
         return np.arange(n + 2) * h
-
-    def coordinates(self, component: int, axis: int) -> np.ndarray:
-        """Coordinates along ``axis`` of velocity ``component`` (faces if equal, else centres)."""
-        return self.faces_at(axis) if component == axis else self.centres(axis)
 
     def unknown_range(self, component: int, axis: int) -> tuple[int, int]:
         """Stored index range [lo, hi) of the unknowns of ``component`` along ``axis``.

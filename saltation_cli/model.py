@@ -37,10 +37,7 @@ class FluidModel:
     ) -> FluidModel:
         """Grid, solver and initial state of ``rc`` on ``cells`` (the DNS grid by default)."""
         case = rc.case
-        b = case.domain.boundaries
-        names = [
-            str(getattr(b, f)) for f in ("x_low", "x_high", "y_low", "y_high", "z_low", "z_high")
-        ]
+        names = case.domain.boundaries.names()
         grid = StaggeredGrid.from_names(cells or rc.dns_cells, case.domain.lengths, names)
         closure = None
         if les and case.les.closure != "none":

@@ -7,41 +7,19 @@ from collections.abc import Callable
 import numpy as np
 
 from saltation_cli.bed.generator import generate_bed
+from saltation_cli.bed.mobility import mobility_mask
 from saltation_cli.bed.sphere_file import SphereSet
 from saltation_cli.bed.statistics import contact_pairs
 from saltation_cli.config.domain import AXES
-from saltation_cli.config.particles import AllFixed, AllMobile, ByFlag, FixedBelow, GeneratorSource
+from saltation_cli.config.particles import ByFlag, GeneratorSource
 from saltation_cli.config.resolve import ResolvedCase
 from saltation_cli.grid import StaggeredGrid
-
-_FACES = ("x_low", "x_high", "y_low", "y_high", "z_low", "z_high")
 
 
 def face_codes(rc: ResolvedCase) -> tuple[int, ...]:
     """The six face codes of the case's boundaries (``saltation_cli.grid`` constants)."""
-    b = rc.case.domain.boundaries
-    names = [str(getattr(b, f)) for f in _FACES]
+    names = rc.case.domain.boundaries.names()
     return StaggeredGrid.from_names((1, 1, 1), rc.case.domain.lengths, names).faces
-
-
-def mobility_mask(rule, spheres: SphereSet) -> np.ndarray:
-    """The fixed mask (N,) bool of ``spheres`` under a ``[particles.mobility]`` rule.
-
-    ``fixed_below``: centre height y < ``height``; ``all_fixed``; ``all_mobile``;
-    ``flag``: the spheres' own flags (a :class:`ValueError` if they have none).
-    """
-    n = len(spheres)
-    if isinstance(rule, AllFixed):
-        return np.ones(n, dtype=bool)
-    if isinstance(rule, AllMobile):
-        return np.zeros(n, dtype=bool)
-    if isinstance(rule, FixedBelow):
-        return np.asarray(spheres.position[:, 1] < rule.height)
-    if isinstance(rule, ByFlag):
-        if spheres.fixed is None:
-            raise ValueError("mobility rule 'flag' needs a fixed flag on every sphere")
-        return np.asarray(spheres.fixed, dtype=bool).copy()
-    raise TypeError(f"unknown mobility rule {rule!r}")
 
 
 def worst_overlap(spheres: SphereSet, lengths, periodic) -> tuple[float, float]:

@@ -12,10 +12,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from saltation_cli.bed.build import face_codes
 from saltation_cli.bed.sphere_file import read_sphere_file
 from saltation_cli.config.resolve import load_case
 from saltation_cli.embedded import cases_dir
-from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC
 
 
 @dataclass
@@ -50,7 +50,7 @@ def run_dem_bench(outer_steps: int, threads: int, dt_outer: float = 1.0e-5) -> D
     state = ParticleState.from_arrays(
         spheres.position, spheres.diameter, material.density, fixed=rc.fixed
     )
-    faces = (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC)
+    faces = face_codes(rc)
     u_tau = rc.scales.u_tau
     dem = DEM(
         case.domain.lengths,

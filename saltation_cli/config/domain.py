@@ -39,6 +39,10 @@ class Boundaries(StrictModel):
         """The (low, high) conditions along ``axis`` ('x', 'y' or 'z')."""
         return getattr(self, f"{axis}_low"), getattr(self, f"{axis}_high")
 
+    def names(self) -> list[str]:
+        """The six conditions in the order of ``FACES`` (x_low, x_high, ..., z_high)."""
+        return [str(getattr(self, f)) for f in FACES]
+
     def periodic(self, axis: str) -> bool:
         """Whether ``axis`` is periodic (both faces)."""
         return all(bc is FaceBC.periodic for bc in self.pair(axis))

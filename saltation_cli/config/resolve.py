@@ -17,11 +17,7 @@ from saltation_cli.bed.sphere_file import SphereFileError, SphereSet, read_spher
 from saltation_cli.config.case import Case
 from saltation_cli.config.domain import AXES, FaceBC
 from saltation_cli.config.particles import (
-    AllFixed,
-    AllMobile,
-    ByFlag,
     FileSource,
-    FixedBelow,
     InlineSource,
 )
 from saltation_cli.config.phases import TIMED_KINDS
@@ -274,24 +270,13 @@ def _check_overlaps(case: Case, spheres: SphereSet, found: _Findings) -> None:
 
 
 def _fixed_mask(case: Case, spheres: SphereSet, found: _Findings) -> np.ndarray | None:
-    rule = case.particles.mobility
-    n = len(spheres)
-    if isinstance(rule, AllFixed):
-        return np.ones(n, dtype=bool)
-    if isinstance(rule, AllMobile):
-        return np.zeros(n, dtype=bool)
-    if isinstance(rule, FixedBelow):
-        return spheres.position[:, 1] < rule.height
-    if isinstance(rule, ByFlag):
-        if spheres.fixed is None:
-            found.error(
-                "particles.mobility.rule",
-                "'flag' needs a fixed flag on every sphere (a fifth column in a text file,"
-                " spheres/fixed in HDF5, or 'fixed' on every inline sphere)",
-            )
-            return None
-        return spheres.fixed.copy()
-    return None
+    from saltation_cli.bed.mobility import mobility_mask
+
+    try:
+        return mobility_mask(case.particles.mobility, spheres)
+    except ValueError as exc:
+        found.error("particles.mobility.rule", str(exc))
+        return None
 
 
 def _check_phases(case: Case, out: ResolvedCase, found: _Findings) -> None:

@@ -101,6 +101,16 @@ def _contact(
     return (ft0 - fn * n0, ft1 - fn * n1, ft2 - fn * n2, tq[0], tq[1], tq[2], s0, s1, s2)
 
 
+@njit(cache=True, inline="always")
+def _record(new_partner, new_spring, i, k, partner, load):
+    """Keep contact ``k`` of sphere i (its partner and new spring) if a slot is left."""
+    if k < new_partner.shape[1]:
+        new_partner[i, k] = partner
+        new_spring[i, k, 0] = load[6]
+        new_spring[i, k, 1] = load[7]
+        new_spring[i, k, 2] = load[8]
+
+
 @njit(cache=True, parallel=True)
 def contact_loads(
     pos,
@@ -193,11 +203,7 @@ def contact_loads(
                     t0 += load[3]
                     t1 += load[4]
                     t2 += load[5]
-                    if k < slots:
-                        new_partner[i, k] = j
-                        new_spring[i, k, 0] = load[6]
-                        new_spring[i, k, 1] = load[7]
-                        new_spring[i, k, 2] = load[8]
+                    _record(new_partner, new_spring, i, k, j, load)
                     k += 1
             for w in range(walls.shape[0]):
                 axis, side = walls[w, 0], walls[w, 1]
@@ -242,11 +248,7 @@ def contact_loads(
                     t0 += load[3]
                     t1 += load[4]
                     t2 += load[5]
-                    if k < slots:
-                        new_partner[i, k] = -2 - w
-                        new_spring[i, k, 0] = load[6]
-                        new_spring[i, k, 1] = load[7]
-                        new_spring[i, k, 2] = load[8]
+                    _record(new_partner, new_spring, i, k, -2 - w, load)
                     k += 1
             if k > slots:
                 overflow[i] = 1

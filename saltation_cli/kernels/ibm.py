@@ -66,6 +66,23 @@ def _axis_stencil(x, a, component, inv_h, kernel_id, periodic, lengths, n_stored
     return cnt
 
 
+@njit(cache=True)
+def _stencil3(
+    markers, p, component, inv_h, kernel_id, periodic, lengths, shape, ix, iy, iz, wx, wy, wz
+):
+    """The three 1-D stencils of marker ``p``; returns their lengths (nx, ny, nz)."""
+    nx = _axis_stencil(
+        markers[p, 0], 0, component, inv_h, kernel_id, periodic, lengths, shape[0], ix, wx
+    )
+    ny = _axis_stencil(
+        markers[p, 1], 1, component, inv_h, kernel_id, periodic, lengths, shape[1], iy, wy
+    )
+    nz = _axis_stencil(
+        markers[p, 2], 2, component, inv_h, kernel_id, periodic, lengths, shape[2], iz, wz
+    )
+    return nx, ny, nz
+
+
 @njit(cache=True, parallel=True)
 def interpolate_face(field, component, markers, inv_h, h, kernel_id, periodic, lengths, out):
     """out[l] = sum_i field[i] delta_h(x_i - X_l) dx dy dz for each marker l."""
@@ -77,40 +94,20 @@ def interpolate_face(field, component, markers, inv_h, h, kernel_id, periodic, l
         wx = np.empty(_MAXW)
         wy = np.empty(_MAXW)
         wz = np.empty(_MAXW)
-        nx = _axis_stencil(
-            markers[p, 0],
-            0,
+        nx, ny, nz = _stencil3(
+            markers,
+            p,
             component,
             inv_h,
             kernel_id,
             periodic,
             lengths,
-            field.shape[0],
+            field.shape,
             ix,
-            wx,
-        )
-        ny = _axis_stencil(
-            markers[p, 1],
-            1,
-            component,
-            inv_h,
-            kernel_id,
-            periodic,
-            lengths,
-            field.shape[1],
             iy,
-            wy,
-        )
-        nz = _axis_stencil(
-            markers[p, 2],
-            2,
-            component,
-            inv_h,
-            kernel_id,
-            periodic,
-            lengths,
-            field.shape[2],
             iz,
+            wx,
+            wy,
             wz,
         )
         acc = 0.0
@@ -133,40 +130,20 @@ def spread_face(values, weights, component, markers, inv_h, h, kernel_id, period
     wz = np.empty(_MAXW)
     inv_vol = inv_h[0] * inv_h[1] * inv_h[2]
     for p in range(markers.shape[0]):
-        nx = _axis_stencil(
-            markers[p, 0],
-            0,
+        nx, ny, nz = _stencil3(
+            markers,
+            p,
             component,
             inv_h,
             kernel_id,
             periodic,
             lengths,
-            out.shape[0],
+            out.shape,
             ix,
-            wx,
-        )
-        ny = _axis_stencil(
-            markers[p, 1],
-            1,
-            component,
-            inv_h,
-            kernel_id,
-            periodic,
-            lengths,
-            out.shape[1],
             iy,
-            wy,
-        )
-        nz = _axis_stencil(
-            markers[p, 2],
-            2,
-            component,
-            inv_h,
-            kernel_id,
-            periodic,
-            lengths,
-            out.shape[2],
             iz,
+            wx,
+            wy,
             wz,
         )
         f = values[p] * weights[p] * inv_vol

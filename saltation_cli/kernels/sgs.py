@@ -64,6 +64,15 @@ def filter_width(dx: float, dy: float, dz: float) -> float:
 # ----------------------------------------------------------------------------- numba kernels
 
 
+@njit(cache=True, inline="always")
+def _strain_squared(g00, g01, g02, g10, g11, g12, g20, g21, g22):  # pragma: no cover
+    """S:S with S = (g + g^T) / 2."""
+    s01 = 0.5 * (g01 + g10)
+    s02 = 0.5 * (g02 + g20)
+    s12 = 0.5 * (g12 + g21)
+    return g00 * g00 + g11 * g11 + g22 * g22 + 2.0 * (s01 * s01 + s02 * s02 + s12 * s12)
+
+
 @njit(cache=True, inline="always", fastmath=False)
 def _gradient_at(vel, i, j, k, rdx, rdy, rdz, qdx, qdy, qdz):  # pragma: no cover - compiled
     """The nine ``g[a, b] = du_a/dx_b`` at the centre of cell ``(i, j, k)``, row major.
@@ -191,11 +200,7 @@ def wale_kernel(vel, dx, dy, dz, c_w, solid, use_solid, out):  # pragma: no cove
                 g00, g01, g02, g10, g11, g12, g20, g21, g22 = _gradient_at(
                     vel, i, j, k, rdx, rdy, rdz, qdx, qdy, qdz
                 )
-                # strain rate S:S
-                s01 = 0.5 * (g01 + g10)
-                s02 = 0.5 * (g02 + g20)
-                s12 = 0.5 * (g12 + g21)
-                ss = g00 * g00 + g11 * g11 + g22 * g22 + 2.0 * (s01 * s01 + s02 * s02 + s12 * s12)
+                ss = _strain_squared(g00, g01, g02, g10, g11, g12, g20, g21, g22)
                 # g2 = g . g
                 h00 = g00 * g00 + g01 * g10 + g02 * g20
                 h01 = g00 * g01 + g01 * g11 + g02 * g21
@@ -291,10 +296,7 @@ def smagorinsky_kernel(
                 g00, g01, g02, g10, g11, g12, g20, g21, g22 = _gradient_at(
                     vel, i, j, k, rdx, rdy, rdz, qdx, qdy, qdz
                 )
-                s01 = 0.5 * (g01 + g10)
-                s02 = 0.5 * (g02 + g20)
-                s12 = 0.5 * (g12 + g21)
-                ss = g00 * g00 + g11 * g11 + g22 * g22 + 2.0 * (s01 * s01 + s02 * s02 + s12 * s12)
+                ss = _strain_squared(g00, g01, g02, g10, g11, g12, g20, g21, g22)
                 out[i, j, k] = coef * math.sqrt(2.0 * ss)
 
 

@@ -10,8 +10,9 @@ import h5py
 import numpy as np
 import pytest
 
-from saltation_cli.bed.build import build_bed, mobility_mask, worst_overlap
+from saltation_cli.bed.build import build_bed, worst_overlap
 from saltation_cli.bed.generator import generate_bed, rain
+from saltation_cli.bed.mobility import mobility_mask
 from saltation_cli.bed.sphere_file import SphereSet, read_sphere_file
 from saltation_cli.bed.statistics import bed_statistics, coordination, slab_volumes
 from saltation_cli.config.particles import AllFixed, AllMobile, ByFlag, FixedBelow
