@@ -176,12 +176,11 @@ def _run_into(rc, case_path: Path, target: Path, threads: int) -> None:
     from saltation_cli.simulation import RunFailure
 
     # refuse what cannot run before the run directory is made
-    if rc.case.particles is not None or any(p.kind != "simulate" for p in rc.case.phases):
-        run_case_check = NotAvailable
-        raise run_case_check(
-            "this version runs single-phase cases made of 'simulate' phases; the particle"
-            " pipeline (bed, les_spinup, interpolate, dns_develop, statistics, release) is"
-            " being built (issues #5, #6)"
+    if any(p.kind != "simulate" for p in rc.case.phases):
+        raise NotAvailable(
+            "this version runs cases made of 'simulate' phases (with or without spheres);"
+            " the phase pipeline (bed, les_spinup, interpolate, dns_develop, statistics,"
+            " release) is being built (issue #6)"
         )
     run_dir = RunDirectory.create(
         target, case_path.read_text(encoding="utf-8"), rc.case.case.name, threads
@@ -218,7 +217,7 @@ def stats(
 
 @app.command()
 def bench(
-    target: Annotated[str, typer.Argument(help="what to measure: fluid or dem (ibm to come)")],
+    target: Annotated[str, typer.Argument(help="what to measure: fluid, dem or ibm")],
     grid: Annotated[str, typer.Option("--grid", help="cells NXxNYxNZ")] = "128x64x64",
     steps: Annotated[
         int, typer.Option("--steps", min=1, help="timed steps (dem: fluid-length steps)")
@@ -243,8 +242,31 @@ def bench(
             f" {res.substeps} sub-steps, {res.contacts_per_mobile:.2f} contacts per mobile sphere"
         )
         return
+    if target == "ibm":
+        if scheme not in ("ab2", "rk3"):
+            console.err.print(f"[bold red]error[/]: --scheme: expected ab2 or rk3, got {scheme!r}")
+            raise typer.Exit(EXIT_BAD_INPUT)
+        from saltation_cli.bench.ibm import run_ibm_bench
+
+        n = _set_threads(threads)
+        res = run_ibm_bench(steps, n, scheme)
+        if as_json:
+            _emit_json(res.as_dict())
+            return
+        console.out.print(
+            f"ibm {scheme}, paper-bed subdomain {'x'.join(map(str, res.cells))}"
+            f" ({res.spheres} spheres, {res.mobile} mobile, {res.markers} markers,"
+            f" {res.sweeps} sweeps, {100 * res.cells_near_spheres:.0f} % of cells in or near"
+            f" spheres) on {n} thread(s): {res.ns_per_marker_sweep:.1f} ns/marker/sweep;"
+            f" laden step {res.ns_per_cell_step_laden:.1f} ns/cell/step, single-phase"
+            f" {res.ns_per_cell_step_single_phase:.1f} ({res.ratio:.2f}x)"
+        )
+        for part, ns in res.split_ns_per_cell.items():
+            console.out.print(f"  {part:24s} {ns:7.2f} ns/cell")
+        return
     if target != "fluid":
-        _not_yet(f"bench {target}", "the IBM benchmark comes with the immersed boundaries", 5)
+        console.err.print(f"[bold red]error[/]: bench: expected fluid, dem or ibm, got {target!r}")
+        raise typer.Exit(EXIT_BAD_INPUT)
     try:
         cells = tuple(int(n) for n in grid.lower().split("x"))
         if len(cells) != 3 or min(cells) < 2:

@@ -1,4 +1,5 @@
-"""The model: grid + flow state + solver, built from a resolved case (``from_case``)."""
+"""The model: grid + flow state + solver (+ spheres and their coupling), built from a
+resolved case (``from_case``)."""
 
 from __future__ import annotations
 
@@ -6,12 +7,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from saltation_cli.bed.build import build_bed
+from saltation_cli.config.particles import InlineSource
 from saltation_cli.config.resolve import ResolvedCase
+from saltation_cli.derived import velocity_scale
 from saltation_cli.fluid import initial
 from saltation_cli.fluid.les import CLOSURES, get_closure
 from saltation_cli.fluid.navier_stokes import FluidSolver
 from saltation_cli.grid import StaggeredGrid
-from saltation_cli.state import FlowState
+from saltation_cli.particles.coupling import ImmersedSpheres
+from saltation_cli.particles.dem import DEM
+from saltation_cli.state import FlowState, ParticleState
 
 
 @dataclass
@@ -25,6 +31,10 @@ class FluidModel:
     def step(self, dt: float) -> None:
         """Advance by ``dt`` [s]."""
         self.solver.step(self.state, dt)
+
+    def stable_dt(self, cfl: float, viscous_limit: float) -> float:
+        """The adaptive step: CFL number ``cfl`` and the viscous limit (see FluidSolver)."""
+        return self.solver.stable_dt(self.state.vel, cfl, viscous_limit)
 
     @classmethod
     def from_case(
@@ -95,3 +105,91 @@ def initial_velocity(rc: ResolvedCase, solver: FluidSolver) -> np.ndarray:
         amplitude = 0.1 if init.perturbation is None else init.perturbation
     rng = np.random.default_rng(case.run.seed)
     return initial.perturbed_channel(solver, bulk, amplitude, rng)
+
+
+@dataclass
+class ParticleFluidModel(FluidModel):
+    """A particle-laden run: the fluid model plus resolved spheres coupled by the IBM."""
+
+    particles: ParticleState
+    coupling: ImmersedSpheres
+    last_substeps: int = 0
+
+    def step(self, dt: float) -> None:
+        """The fluid step with the immersed-boundary forcing, then the particles' step."""
+        self.solver.step(self.state, dt)
+        self.last_substeps = self.coupling.after_fluid_step(self.state.vel, dt)
+
+    def stable_dt(self, cfl: float, viscous_limit: float) -> float:
+        """As the fluid's, with the surface speeds of the spheres in the CFL number too
+        (a sphere launched into fluid at rest must not cross a cell in one step)."""
+        dt = self.solver.stable_dt(self.state.vel, cfl, viscous_limit)
+        p = self.particles
+        if len(p):
+            surface = np.abs(p.velocity) + (np.linalg.norm(p.omega, axis=1) * p.radius)[:, None]
+            rate = float((surface / np.asarray(self.grid.spacing)).sum(axis=1).max())
+            if rate > 0.0:
+                dt = min(dt, cfl / rate)
+        return dt
+
+    @classmethod
+    def from_case(
+        cls,
+        rc: ResolvedCase,
+        *,
+        cells: tuple[int, int, int] | None = None,
+        les: bool = False,
+        workers: int = 1,
+    ) -> ParticleFluidModel:
+        """Fluid model, spheres (:func:`~saltation_cli.bed.build.build_bed`), DEM, coupling."""
+        fluid = FluidModel.from_case(rc, cells=cells, les=les, workers=workers)
+        spheres, fixed = build_bed(rc)
+        particles = particle_state(rc, spheres.position, spheres.diameter, fixed)
+        case = rc.case
+        material = case.particles.material
+        rho_f = case.fluid.density
+        dem = None
+        if not particles.fixed.all():
+            u_ref, _ = velocity_scale(rc)
+            dem = DEM(
+                tuple(case.domain.lengths),
+                fluid.grid.faces,
+                material,
+                impact_speed=max(2.0 * (u_ref or 0.0), 1.0e-3),
+                steps_per_contact=case.numerics.dem_steps_per_contact,
+                fluid_viscosity=rho_f * case.fluid.kinematic_viscosity,
+            )
+        ibm = case.ibm
+        tolerance = None
+        if ibm.slip_tolerance is not None:
+            scale = ibm.velocity_scale or rc.scales.u_tau
+            tolerance = ibm.slip_tolerance * scale
+        coupling = ImmersedSpheres(
+            fluid.grid,
+            particles,
+            dem,
+            rho_f=rho_f,
+            gravity=case.gravity.acceleration,
+            kernel=str(ibm.kernel),
+            sweeps=ibm.forcing_sweeps,
+            slip_tolerance=tolerance,
+            retraction=ibm.retraction,
+            markers_per_sphere=ibm.markers_per_sphere,
+            skip_buried=ibm.skip_buried_markers,
+        )
+        fluid.solver.immersed = coupling
+        coupling.start(fluid.state.vel)
+        return cls(fluid.grid, fluid.solver, fluid.state, particles, coupling)
+
+
+def particle_state(rc: ResolvedCase, position, diameter, fixed) -> ParticleState:
+    """The spheres of the case at their initial velocities (inline spheres may give them)."""
+    case = rc.case
+    velocity = omega = None
+    source = case.particles.source
+    if isinstance(source, InlineSource):
+        velocity = [s.velocity for s in source.spheres]
+        omega = [s.angular_velocity for s in source.spheres]
+    return ParticleState.from_arrays(
+        position, diameter, case.particles.material.density, fixed, velocity, omega
+    )

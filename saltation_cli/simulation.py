@@ -91,7 +91,7 @@ def advance(
         if numerics.dt is not None:
             dt = numerics.dt
         else:
-            dt = solver.stable_dt(state.vel, numerics.cfl, numerics.viscous_limit)
+            dt = model.stable_dt(numerics.cfl, numerics.viscous_limit)
         if remaining <= _END_TOL * dt:
             break
         dt = min(dt, remaining)

@@ -55,7 +55,9 @@ class ParticleState:
     partner of each slot (a sphere index >= 0, a wall as -2 - wall index, -1 empty) and
     ``contact_spring`` (N, K, 3) the tangential spring displacement of that contact.
     ``contact_force``, ``contact_torque`` (N, 3): the contact loads of the last DEM step
-    (the velocity-Verlet scheme starts the next step from them).
+    (the velocity-Verlet scheme starts the next step from them). ``hydro_force``,
+    ``hydro_torque`` (N, 3): the hydrodynamic loads of the last fluid step (IBM force plus
+    the inner-fluid correction; zero without a fluid), kept for time histories.
     """
 
     position: np.ndarray
@@ -70,6 +72,8 @@ class ParticleState:
     contact_spring: np.ndarray
     contact_force: np.ndarray
     contact_torque: np.ndarray
+    hydro_force: np.ndarray
+    hydro_torque: np.ndarray
 
     @classmethod
     def from_arrays(
@@ -99,6 +103,8 @@ class ParticleState:
             contact_spring=np.zeros((n, MAX_CONTACTS, 3)),
             contact_force=np.zeros((n, 3)),
             contact_torque=np.zeros((n, 3)),
+            hydro_force=np.zeros((n, 3)),
+            hydro_torque=np.zeros((n, 3)),
         )
 
     def __len__(self) -> int:

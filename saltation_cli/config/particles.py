@@ -5,7 +5,7 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from saltation_cli.config.base import (
     NonNegativeFloat,
@@ -62,8 +62,38 @@ class Material(StrictModel):
         ),
     )
     lubrication: bool = Field(
-        False, description="add a lubrication correction for near contacts (beyond the paper)"
+        False,
+        description=(
+            "add the normal lubrication correction of Costa et al. (2015) for near contacts"
+            " (beyond the paper)"
+        ),
     )
+    lubrication_range: float = Field(
+        0.05,
+        gt=0.0,
+        le=0.5,
+        description=(
+            "eps_delta: gap over radius below which the lubrication correction acts, about"
+            " one grid cell (0.05 for D/dx = 16) [-]"
+        ),
+    )
+    lubrication_roughness: float = Field(
+        0.001,
+        gt=0.0,
+        description=(
+            "eps_sigma: surface roughness as gap over radius, below which the lubrication"
+            " force stays at its value there [-]"
+        ),
+    )
+
+    @model_validator(mode="after")
+    def _roughness_below_range(self) -> Material:
+        if self.lubrication_roughness >= self.lubrication_range:
+            raise ValueError(
+                f"lubrication_roughness ({self.lubrication_roughness:g}) must be smaller than"
+                f" lubrication_range ({self.lubrication_range:g})"
+            )
+        return self
 
 
 class SphereSpec(StrictModel):

@@ -82,6 +82,7 @@ class FluidSolver:
         self.nu_t = self._nu_t
         faces = grid.faces
         self._y_walls = (faces[2] == 1, faces[3] == 1)  # no-slip y faces, for Van Driest
+        self.immersed = None  # an object with force(vel, dt): the immersed boundaries
 
     def set_les(self, enabled: bool) -> None:
         """Switch the LES closure on or off (a solver built without one stays DNS)."""
@@ -112,6 +113,16 @@ class FluidSolver:
             fill_scalar_halo(self.nu_t, self.grid.faces, WALL_ZERO_SIGNS)
             momentum_rhs_les(vel, self.nu, self.nu_t, self.inv_h, self.ranges, self._rhs)
         return self._rhs
+
+    def immersed_forcing(self, vel: np.ndarray, dt: float) -> None:
+        """Let the immersed boundaries (if any) force the predictor ``vel`` over ``dt``.
+
+        Called by the time schemes between the explicit update and the projection; the
+        forcing object (``self.immersed``, e.g.
+        :class:`saltation_cli.particles.coupling.ImmersedSpheres`) updates ``vel`` in place.
+        """
+        if self.immersed is not None:
+            self.immersed.force(vel, dt)
 
     def swap_rhs(self, state: FlowState) -> None:
         """Keep the right-hand side just computed as the state's history (no copy)."""

@@ -41,7 +41,9 @@ class AB2:
     :math:`\nabla^2 \phi = \nabla\cdot u^* / \delta t`, :math:`u^{n+1} = u^* - \delta t
     \nabla\phi` is that scheme exactly, :math:`\phi` being the extrapolated pressure
     :math:`\tfrac32 p^n - \tfrac12 p^{n-1}`; the pressure itself is recovered as
-    :math:`p^n = (\phi - b\,p^{n-1}) / a`. For a variable step
+    :math:`p^n = (\phi - b\,p^{n-1}) / a`. The immersed-boundary forcing :math:`f_{IB}`
+    of the paper's Eq. (1) acts on :math:`u^*` before the projection
+    (:meth:`FluidSolver.immersed_forcing`). For a variable step
     :math:`r = \delta t / \delta t_{old}`: :math:`a = 1 + r/2`, :math:`b = -r/2`. The first
     step is explicit Euler (:math:`a = 1, b = 0`).
     """
@@ -57,6 +59,7 @@ class AB2:
         else:
             a, b = 1.0, 0.0
         axpy_update(state.vel, dt, a, h, b, state.rhs_old, solver.force(state), solver.ranges)
+        solver.immersed_forcing(state.vel, dt)
         phi = solver.project(state.vel, dt)
         solver.set_pressure(state, phi, a, b)
         solver.swap_rhs(state)
@@ -75,7 +78,9 @@ class RK3:
         u^* = u^{k-1} + \delta t (\gamma_k h^{k-1} + \zeta_k h^{k-2} + \alpha_k f),\qquad
         u^k = u^* - \alpha_k \delta t \nabla\phi_k,\quad \nabla\cdot u^k = 0.
 
-    The pressure reported is that of the last stage. Three pressure solves a step.
+    The immersed-boundary forcing acts on each stage's :math:`u^*` over
+    :math:`\alpha_k \delta t` before its projection. The pressure reported is that of the
+    last stage. Three pressure solves a step.
     """
 
     name = "rk3"
@@ -90,6 +95,7 @@ class RK3:
             h = solver.rhs(state.vel)
             force = alpha * solver.force(state)
             axpy_update(state.vel, dt, g, h, z, state.rhs_old, force, solver.ranges)
+            solver.immersed_forcing(state.vel, alpha * dt)
             phi = solver.project(state.vel, alpha * dt)
             solver.swap_rhs(state)
         solver.set_pressure(state, phi, 1.0, 0.0)

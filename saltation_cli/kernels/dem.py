@@ -1,5 +1,9 @@
 """Soft-sphere DEM kernels (numba): contact loads with tangential history, velocity Verlet.
 
+The contact loads optionally include the normal lubrication correction of
+:mod:`saltation_cli.kernels.lubrication` for spheres near (not in) contact; ``lub_mu = 0``
+switches it off and leaves the contact loads bit for bit as without it.
+
 Conventions: ``walls`` is a (W, 2) int64 array of (axis, side) with side 0 the plane
 x_axis = 0 and side 1 the plane x_axis = L_axis; a wall is stored as partner ``-2 - w`` in
 the contact history; -1 marks an empty slot. The normal ``n`` points from sphere i to its
@@ -12,6 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from saltation_cli.kernels.contact import normal_force, normal_stiffness
+from saltation_cli.kernels.lubrication import lubrication_force
 from saltation_cli.kernels.neighbours import build_neighbour_list
 
 EMPTY = -1
@@ -136,8 +141,18 @@ def contact_loads(
     new_spring,
     force,
     torque,
+    lub_mu=0.0,
+    lub_eps_in=0.001,
+    lub_eps_out=0.05,
 ):
     """Contact force and torque on every mobile sphere; new contact history.
+
+    With ``lub_mu > 0`` (the fluid's dynamic viscosity [Pa s]) the force includes the
+    normal lubrication correction of every sphere pair from the neighbour lists and every
+    wall whose gap over radius lies in [0, ``lub_eps_out``) (saturated below
+    ``lub_eps_in``); it uses ``vel``, the velocity the damping sees, and adds no torque and
+    no history. The neighbour lists must then reach ``lub_eps_out`` x the largest radius
+    beyond contact (a skin at least that large). A fixed partner takes no load.
 
     Returns the number of spheres whose history slots overflowed (0 when all fit).
     """
@@ -205,6 +220,24 @@ def contact_loads(
                     t2 += load[5]
                     _record(new_partner, new_spring, i, k, j, load)
                     k += 1
+                elif lub_mu > 0.0:  # near contact: the unresolved lubrication force
+                    rj = radius[j]
+                    r_lub = 2.0 * ri * rj / (ri + rj)
+                    eps = -delta / r_lub
+                    if eps < lub_eps_out:
+                        inv = 1.0 / dist
+                        n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
+                        un = (
+                            (vel[i, 0] - vel[j, 0]) * n0
+                            + (vel[i, 1] - vel[j, 1]) * n1
+                            + (vel[i, 2] - vel[j, 2]) * n2
+                        )
+                        fl = lubrication_force(
+                            False, lub_mu, r_lub, un, eps, lub_eps_in, lub_eps_out
+                        )
+                        f0 += fl * n0
+                        f1 += fl * n1
+                        f2 += fl * n2
             for w in range(walls.shape[0]):
                 axis, side = walls[w, 0], walls[w, 1]
                 x = pos[i, axis]
@@ -250,6 +283,18 @@ def contact_loads(
                     t2 += load[5]
                     _record(new_partner, new_spring, i, k, -2 - w, load)
                     k += 1
+                elif lub_mu > 0.0:
+                    eps = -delta / ri
+                    if eps < lub_eps_out:
+                        nn = -1.0 if side == 0 else 1.0
+                        un = vel[i, axis] * nn
+                        fl = lubrication_force(True, lub_mu, ri, un, eps, lub_eps_in, lub_eps_out)
+                        if axis == 0:
+                            f0 += fl * nn
+                        elif axis == 1:
+                            f1 += fl * nn
+                        else:
+                            f2 += fl * nn
             if k > slots:
                 overflow[i] = 1
             force[i, 0], force[i, 1], force[i, 2] = f0, f1, f2
@@ -363,18 +408,31 @@ def substeps(
     nbr_count,
     moved,
     skin,
+    lub_mu=0.0,
+    lub_eps_in=0.001,
+    lub_eps_out=0.05,
 ):
     """``n_sub`` velocity-Verlet steps of length ``h``; neighbour lists rebuilt whenever a
     sphere has moved half the skin (``moved``: motion since the last build, carried across
     calls). The final history is left in the caller's (a_p, a_s).
 
+    ``lub_mu``, ``lub_eps_in``, ``lub_eps_out``: the lubrication correction of
+    :func:`contact_loads` (``lub_mu = 0``: none), evaluated every sub-step. With it the
+    lists must reach ``reach = lub_eps_out`` x the largest radius beyond contact, so they
+    are rebuilt once a sphere has moved half of ``skin - reach`` (the caller ensures
+    ``skin >= reach``); without it ``reach = 0``.
+
     Returns 0, or -1 if a rebuilt neighbour list overflowed its capacity.
     """
     cap = nbr.shape[1]
+    reach = 0.0
+    if lub_mu > 0.0 and radius.shape[0] > 0:
+        reach = lub_eps_out * radius.max()
+    trigger = 0.5 * (skin - reach)
     for _ in range(n_sub):
         kick(vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed, 0.5 * h)
         drift(pos, quat, vel, omega, fixed, lengths, periodic, h, moved)
-        if moved.max() > 0.5 * skin:
+        if moved.max() > trigger:
             worst = build_neighbour_list(
                 pos, radius, fixed, lengths, periodic, skin, nbr, nbr_count
             )
@@ -420,6 +478,9 @@ def substeps(
             b_s,
             force,
             torque,
+            lub_mu,
+            lub_eps_in,
+            lub_eps_out,
         )
         if over:
             return -2

@@ -22,8 +22,26 @@ Arguments shared by both kernels:
   hold; near a wall the clipped stencil reads/writes ghost and wall entries. Clipping keeps
   the two maps exact adjoints over all stored entries of that axis.
 
-``interpolate_face`` runs in parallel over markers; ``spread_face`` is serial (markers of
-one sphere share cells). The ``*_ref`` functions are the plain numpy twins.
+Both maps build each marker's stencil with the same routine (:func:`_axis_stencil`: one
+square root per axis for the registry kernels, by the closed forms of the 3 or 4 weights;
+the generic ``delta1d`` loop otherwise), so they stay exact adjoints.
+
+``interpolate_face`` runs in parallel over chunks of markers. ``spread_face`` runs in
+parallel too, although markers of one sphere (and of touching spheres) share cells: the
+markers are coloured by x-slabs at least twice the stencil reach wide (see
+:func:`slab_layout`), bucketed by slab with a stable counting sort, and the even slabs are
+spread in parallel, then the odd ones. Slabs of one colour write disjoint x-planes and a
+slab keeps its markers in their order, so the sum at every grid point is formed in the
+same order whatever the thread count: the result is bit-for-bit independent of it.
+``spread_face_serial`` is the one-thread loop over the markers in their order (the
+fallback for x axes too short for two slabs; it equals ``spread_face`` to rounding).
+Neither allocates a grid-sized array: the bucketing takes two (M,) index arrays per call.
+
+The hot helpers take the geometry as scalars (array arguments in per-marker calls doubled
+the cost), index fields with unsigned indices (no negative-index wraparound) and use
+numba's numpy error model, so no ZeroDivisionError path sits inside a parallel loop. A
+non-finite marker coordinate gives an empty stencil. The ``*_ref`` functions are the plain
+numpy twins.
 """
 
 from __future__ import annotations
@@ -33,83 +51,109 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from saltation_cli.kernels.delta import delta1d, delta1d_np, half_width
+from saltation_cli.kernels.delta import (
+    KERNEL_PESKIN4,
+    KERNEL_ROMA3,
+    delta1d,
+    delta1d_np,
+    half_width,
+)
 
 _MAXW = 6  # stencil points per axis (4 needed for peskin4, +slack at integer offsets)
+_CHUNK = 256  # markers per task of the parallel interpolation
+_SORT_CHUNKS = 64  # runs of markers of the parallel counting sort of spread_face
 
 
-@njit(cache=True)
-def _axis_stencil(x, a, component, inv_h, kernel_id, periodic, lengths, n_stored, idx, wts):
-    """Fill idx/wts with the stored indices and 1-D weights along axis a; return the count."""
-    if periodic[a]:
-        x = x - lengths[a] * math.floor(x / lengths[a])
-    s = 0.0 if a == component else 0.5
-    q = x * inv_h[a] + s  # fractional stored index of the marker
-    hw = half_width(kernel_id)
-    lo = math.floor(q - hw) + 1
-    hi = math.floor(q + hw)
-    n = n_stored - 2
+@njit(cache=True, error_model="numpy")
+def _axis_stencil(x, stag, inv_h_a, kernel_id, periodic_a, length_a, n_stored, idx, wts):
+    """Fill idx/wts with the stored indices and 1-D weights along one axis; return the count.
+
+    ``x`` is the marker coordinate, ``stag`` the staggering s_a (0 or 1/2); zero weights
+    are left out. ``idx`` is unsigned, so that indexing a field with it needs no
+    negative-index wraparound. Scalars only (no array of the geometry): this is the hot
+    path of both maps.
+    """
+    if periodic_a:
+        x = x - length_a * math.floor(x / length_a)
+    q = x * inv_h_a + stag  # fractional stored index of the marker
+    if not (q > -1.0e15 and q < 1.0e15):  # nan/inf: no stencil (nor a loop over one)
+        return 0
+    if kernel_id == KERNEL_ROMA3:
+        # support |r| < 3/2: the points i0 - 1, i0, i0 + 1 around the nearest index i0,
+        # r = i0 - q in [-1/2, 1/2]; all three weights share sqrt(1 - 3 r^2)
+        i0 = math.floor(q + 0.5)
+        r = i0 - q
+        root = math.sqrt(max(0.0, 1.0 - 3.0 * r * r))
+        lo = i0 - 1
+        npt = 3
+        wts[0] = (2.0 + 3.0 * r - root) * (1.0 / 6.0)
+        wts[1] = (1.0 + root) * (1.0 / 3.0)
+        wts[2] = (2.0 - 3.0 * r - root) * (1.0 / 6.0)
+    elif kernel_id == KERNEL_PESKIN4:
+        # support |r| < 2: the points f - 1 .. f + 2, f = floor(q), d = q - f in [0, 1);
+        # all four weights share sqrt(1 + 4 d - 4 d^2)
+        f = math.floor(q)
+        d = q - f
+        root = math.sqrt(max(0.0, 1.0 + 4.0 * d - 4.0 * d * d))
+        lo = f - 1
+        npt = 4
+        wts[0] = (3.0 - 2.0 * d - root) * 0.125
+        wts[1] = (3.0 - 2.0 * d + root) * 0.125
+        wts[2] = (1.0 + 2.0 * d + root) * 0.125
+        wts[3] = (1.0 + 2.0 * d - root) * 0.125
+    else:  # any other kernel of the registry: the plain loop over its support
+        hw = half_width(kernel_id)
+        lo = math.floor(q - hw) + 1
+        npt = min(math.floor(q + hw) - lo + 1, _MAXW)
+        for j in range(npt):
+            wts[j] = delta1d(kernel_id, lo + j - q)
     cnt = 0
-    for i in range(lo, hi + 1):
-        w = delta1d(kernel_id, i - q)
-        if w == 0.0:
-            continue
-        if periodic[a]:
-            m = (i - 1) % n + 1
-        else:
-            if i < 0 or i >= n_stored:
-                continue
-            m = i
-        idx[cnt] = m
-        wts[cnt] = w
-        cnt += 1
+    if periodic_a:
+        n = n_stored - 2
+        m = lo
+        if m < 1 or m > n:  # the stencil starts across the seam (few markers)
+            m = (m - 1) % n + 1
+        for j in range(npt):
+            w = wts[j]
+            if w != 0.0:
+                idx[cnt] = m
+                wts[cnt] = w
+                cnt += 1
+            m += 1
+            if m > n:
+                m = 1
+    else:
+        for j in range(npt):
+            w = wts[j]
+            i = lo + j
+            if w != 0.0 and i >= 0 and i < n_stored:
+                idx[cnt] = i
+                wts[cnt] = w
+                cnt += 1
     return cnt
 
 
-@njit(cache=True)
-def _stencil3(
-    markers, p, component, inv_h, kernel_id, periodic, lengths, shape, ix, iy, iz, wx, wy, wz
-):
-    """The three 1-D stencils of marker ``p``; returns their lengths (nx, ny, nz)."""
-    nx = _axis_stencil(
-        markers[p, 0], 0, component, inv_h, kernel_id, periodic, lengths, shape[0], ix, wx
-    )
-    ny = _axis_stencil(
-        markers[p, 1], 1, component, inv_h, kernel_id, periodic, lengths, shape[1], iy, wy
-    )
-    nz = _axis_stencil(
-        markers[p, 2], 2, component, inv_h, kernel_id, periodic, lengths, shape[2], iz, wz
-    )
-    return nx, ny, nz
-
-
-@njit(cache=True, parallel=True)
-def interpolate_face(field, component, markers, inv_h, h, kernel_id, periodic, lengths, out):
-    """out[l] = sum_i field[i] delta_h(x_i - X_l) dx dy dz for each marker l."""
-    nm = markers.shape[0]
-    for p in prange(nm):
-        ix = np.empty(_MAXW, np.int64)
-        iy = np.empty(_MAXW, np.int64)
-        iz = np.empty(_MAXW, np.int64)
-        wx = np.empty(_MAXW)
-        wy = np.empty(_MAXW)
-        wz = np.empty(_MAXW)
-        nx, ny, nz = _stencil3(
-            markers,
-            p,
-            component,
-            inv_h,
-            kernel_id,
-            periodic,
-            lengths,
-            field.shape,
-            ix,
-            iy,
-            iz,
-            wx,
-            wy,
-            wz,
-        )
+@njit(cache=True, error_model="numpy")
+def _interpolate_run(field, component, markers, inv_h, kernel_id, periodic, lengths, out, j0, j1):
+    """out[p] for the markers p in j0..j1-1."""
+    ix = np.empty(_MAXW, np.uint64)
+    iy = np.empty(_MAXW, np.uint64)
+    iz = np.empty(_MAXW, np.uint64)
+    wx = np.empty(_MAXW)
+    wy = np.empty(_MAXW)
+    wz = np.empty(_MAXW)
+    # the geometry as scalars: array arguments in the per-marker calls cost twice the time
+    sx = 0.0 if component == 0 else 0.5
+    sy = 0.0 if component == 1 else 0.5
+    sz = 0.0 if component == 2 else 0.5
+    hx, hy, hz = inv_h[0], inv_h[1], inv_h[2]
+    px, py, pz = periodic[0], periodic[1], periodic[2]
+    lx, ly, lz = lengths[0], lengths[1], lengths[2]
+    nsx, nsy, nsz = field.shape
+    for p in range(j0, j1):
+        nx = _axis_stencil(markers[p, 0], sx, hx, kernel_id, px, lx, nsx, ix, wx)
+        ny = _axis_stencil(markers[p, 1], sy, hy, kernel_id, py, ly, nsy, iy, wy)
+        nz = _axis_stencil(markers[p, 2], sz, hz, kernel_id, pz, lz, nsz, iz, wz)
         acc = 0.0
         for a in range(nx):
             for b in range(ny):
@@ -119,39 +163,188 @@ def interpolate_face(field, component, markers, inv_h, h, kernel_id, periodic, l
         out[p] = acc
 
 
-@njit(cache=True)
-def spread_face(values, weights, component, markers, inv_h, h, kernel_id, periodic, lengths, out):
-    """out[i] += sum_l values[l] weights[l] delta_h(x_i - X_l) (serial over markers)."""
-    ix = np.empty(_MAXW, np.int64)
-    iy = np.empty(_MAXW, np.int64)
-    iz = np.empty(_MAXW, np.int64)
+@njit(cache=True, parallel=True, error_model="numpy")
+def interpolate_face(field, component, markers, inv_h, h, kernel_id, periodic, lengths, out):
+    """out[l] = sum_i field[i] delta_h(x_i - X_l) dx dy dz for each marker l."""
+    nm = markers.shape[0]
+    for t in prange((nm + _CHUNK - 1) // _CHUNK):
+        j0 = t * _CHUNK
+        j1 = min(nm, j0 + _CHUNK)
+        _interpolate_run(
+            field, component, markers, inv_h, kernel_id, periodic, lengths, out, j0, j1
+        )
+
+
+@njit(cache=True, error_model="numpy")
+def _spread_run(
+    values, weights, component, markers, inv_h, kernel_id, periodic, lengths, out, order, j0, j1
+):
+    """Spread the markers order[j0..j1-1] (the markers j0..j1-1 if ``order`` is empty) into
+    ``out``, one after the other."""
+    ix = np.empty(_MAXW, np.uint64)
+    iy = np.empty(_MAXW, np.uint64)
+    iz = np.empty(_MAXW, np.uint64)
     wx = np.empty(_MAXW)
     wy = np.empty(_MAXW)
     wz = np.empty(_MAXW)
-    inv_vol = inv_h[0] * inv_h[1] * inv_h[2]
-    for p in range(markers.shape[0]):
-        nx, ny, nz = _stencil3(
-            markers,
-            p,
-            component,
-            inv_h,
-            kernel_id,
-            periodic,
-            lengths,
-            out.shape,
-            ix,
-            iy,
-            iz,
-            wx,
-            wy,
-            wz,
-        )
+    sx = 0.0 if component == 0 else 0.5
+    sy = 0.0 if component == 1 else 0.5
+    sz = 0.0 if component == 2 else 0.5
+    hx, hy, hz = inv_h[0], inv_h[1], inv_h[2]
+    px, py, pz = periodic[0], periodic[1], periodic[2]
+    lx, ly, lz = lengths[0], lengths[1], lengths[2]
+    nsx, nsy, nsz = out.shape
+    inv_vol = hx * hy * hz
+    ordered = order.shape[0] > 0
+    for j in range(j0, j1):
+        p = order[j] if ordered else j
+        nx = _axis_stencil(markers[p, 0], sx, hx, kernel_id, px, lx, nsx, ix, wx)
+        ny = _axis_stencil(markers[p, 1], sy, hy, kernel_id, py, ly, nsy, iy, wy)
+        nz = _axis_stencil(markers[p, 2], sz, hz, kernel_id, pz, lz, nsz, iz, wz)
         f = values[p] * weights[p] * inv_vol
         for a in range(nx):
             for b in range(ny):
                 fab = f * wx[a] * wy[b]
                 for c in range(nz):
                     out[ix[a], iy[b], iz[c]] += fab * wz[c]
+
+
+@njit(cache=True)
+def spread_face_serial(
+    values, weights, component, markers, inv_h, h, kernel_id, periodic, lengths, out
+):
+    """:func:`spread_face` in one thread, over the markers in their order."""
+    no_order = np.empty(0, np.int64)
+    _spread_run(
+        values, weights, component, markers, inv_h, kernel_id, periodic, lengths, out,
+        no_order, 0, markers.shape[0],
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def slab_reach(kernel_id):
+    """Cells R such that a marker with base cell k touches only x-indices in [k - R, k + R]:
+    the stencil stays within ceil(half-width) of k (see :func:`marker_cell`), plus one cell
+    of slack for rounding."""
+    return math.ceil(half_width(kernel_id)) + 1
+
+
+@njit(cache=True)
+def slab_layout(n_stored, periodic_x, kernel_id):
+    """(number of x-slabs, index span) of the coloured spreading; under 2 slabs: serial.
+
+    The span is the n unknowns of a periodic x axis (base cells taken mod n) or the n + 2
+    stored indices of a wall axis. Slab s holds the base cells k with
+    ``k * nslab // span == s``: the widths differ by at most one and are at least 2 R
+    (:func:`slab_reach`), so the x-index ranges [start - R, end + R] of slabs two apart are
+    disjoint. A periodic axis gets an even slab count (an odd count is cut by one and its
+    cells shared out), so that the last slab and slab 0, neighbours across the seam, have
+    different colours and every colour is a set of pairwise separated slabs.
+    """
+    span = n_stored - 2 if periodic_x else n_stored
+    nslab = span // (2 * slab_reach(kernel_id))
+    if periodic_x and nslab % 2 == 1:
+        nslab -= 1
+    return nslab, span
+
+
+@njit(cache=True, error_model="numpy")
+def marker_cell(x, stag_x, inv_h_x, periodic_x, length_x, span):
+    """The base cell k of a marker at x, from the same wrap and fractional index q as
+    :func:`_axis_stencil`: ``k = floor(q) - 1 mod n`` (the 0-based unknown) on a periodic
+    axis, ``k = floor(q)`` clipped to the stored range 0..span-1 otherwise. The stencil
+    touches only x-indices within ``ceil(half-width)`` of k, cyclically on a periodic axis
+    (in the 0-based unknowns, i.e. stored index - 1), clipped otherwise."""
+    if periodic_x:
+        x = x - length_x * math.floor(x / length_x)
+    q = x * inv_h_x + stag_x
+    if not (q > -1.0e15 and q < 1.0e15):  # nan/inf: such a marker touches nothing
+        return 0
+    k = math.floor(q)
+    if periodic_x:
+        k -= 1
+        if k < 0 or k >= span:
+            k = k % span
+    elif k < 0:
+        k = 0
+    elif k > span - 1:
+        k = span - 1
+    return k
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def spread_face(values, weights, component, markers, inv_h, h, kernel_id, periodic, lengths, out):
+    """out[i] += sum_l values[l] weights[l] delta_h(x_i - X_l), in parallel over x-slabs.
+
+    Deterministic: the result does not depend on the number of threads (see the module
+    docstring); it equals :func:`spread_face_serial` to rounding.
+    """
+    nm = markers.shape[0]
+    nslab, span = slab_layout(out.shape[0], periodic[0], kernel_id)
+    if nslab < 2:
+        spread_face_serial(
+            values, weights, component, markers, inv_h, h, kernel_id, periodic, lengths, out
+        )
+        return
+    stag_x = 0.0 if component == 0 else 0.5
+    cell_slab = np.empty(span, np.int64)  # slab s holds the base cells k * nslab // span == s
+    for k in range(span):
+        cell_slab[k] = (k * nslab) // span
+    # stable counting sort of the markers by slab, in parallel over _SORT_CHUNKS runs of
+    # markers: order[start[s]:start[s + 1]] is slab s, its markers in their order (the
+    # output of a stable sort is unique, so it does not depend on the chunking either)
+    nch = min(_SORT_CHUNKS, nm)
+    slab = np.empty(nm, np.int64)
+    offset = np.zeros((nch, nslab), np.int64)
+    for ch in prange(nch):
+        for p in range(ch * nm // nch, (ch + 1) * nm // nch):
+            sp = cell_slab[
+                marker_cell(markers[p, 0], stag_x, inv_h[0], periodic[0], lengths[0], span)
+            ]
+            slab[p] = sp
+            offset[ch, sp] += 1
+    start = np.zeros(nslab + 1, np.int64)
+    run = 0
+    for s in range(nslab):  # slab-major, then chunk: offset[ch, s] is where chunk ch writes
+        start[s] = run
+        for ch in range(nch):
+            cnt = offset[ch, s]
+            offset[ch, s] = run
+            run += cnt
+    start[nslab] = run
+    order = np.empty(nm, np.int64)
+    for ch in prange(nch):
+        for p in range(ch * nm // nch, (ch + 1) * nm // nch):
+            sp = slab[p]
+            order[offset[ch, sp]] = p
+            offset[ch, sp] += 1
+    part = np.empty(nslab, np.int64)
+    for colour in range(2):
+        # the slabs colour, colour + 2, ... go to ncs parts: part w takes the slabs whose
+        # marker-count midpoints fall in the fraction w/ncs..(w+1)/ncs of the colour's
+        # markers, so the static schedule of the prange gives each thread a run of parts
+        # holding an equal share of the markers whatever the thread count (and any split
+        # gives the same sums: the slabs of a colour write disjoint x-planes)
+        ncs = (nslab - colour + 1) // 2
+        total = 0
+        for t in range(ncs):
+            total += start[colour + 2 * t + 1] - start[colour + 2 * t]
+        if total == 0:
+            continue
+        before = 0
+        for t in range(ncs):
+            s = colour + 2 * t
+            cnt = start[s + 1] - start[s]
+            part[s] = min(((2 * before + cnt) * ncs) // (2 * total), ncs - 1)
+            before += cnt
+        for w in prange(ncs):
+            for t in range(ncs):
+                s = colour + 2 * t
+                if part[s] == w and start[s + 1] > start[s]:
+                    _spread_run(
+                        values, weights, component, markers, inv_h, kernel_id, periodic,
+                        lengths, out, order, start[s], start[s + 1],
+                    )  # fmt: skip
 
 
 # ----------------------------------------------------------------------------------------

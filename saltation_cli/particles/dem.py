@@ -15,6 +15,24 @@ restitution of a linear oscillator. Translation and rotation by velocity Verlet
 (kick-drift-kick), orientation quaternions by exact rotation over the step. The DEM step
 resolves a head-on contact at ``impact_speed`` in at least ``steps_per_contact`` steps;
 hydrodynamic loads are frozen over the sub-steps of one fluid step.
+
+Optionally (``material.lubrication`` and a ``fluid_viscosity``) the contact force of a
+sphere near, not in, contact includes the normal lubrication correction of Costa et al.
+(2015), see :mod:`saltation_cli.kernels.lubrication`: the unresolved part of the squeeze
+force below the gap ``lubrication_range`` x R, saturated below ``lubrication_roughness``
+x R. It depends on the normal velocity, so it is evaluated every sub-step with the
+velocity the damping sees (the full-step velocity extrapolated from the half step). Pairs
+come from the Verlet lists: their skin must reach ``lubrication_range`` x the largest
+radius (the default 0.1 D does for equal spheres and ranges below 0.2), and they are
+rebuilt once a sphere has moved half of the skin less that reach. The correction is
+integrated explicitly, so with it the DEM step also keeps ``k h <= 0.25`` for the damping
+rate ``k = c / m^*`` of the saturated force of the lightest sphere against its like and a
+wall (explicit stability needs ``k h < 1``; in water this rarely binds).
+
+References
+----------
+Costa, P., Boersma, B. J., Westerweel, J. & Breugem, W.-P. 2015 Collision model for fully
+resolved simulations of flows laden with finite-size particles. Phys. Rev. E 92, 053012.
 """
 
 from __future__ import annotations
@@ -25,6 +43,12 @@ import numpy as np
 
 from saltation_cli.grid import PERIODIC
 from saltation_cli.kernels.dem import contact_loads, substeps
+from saltation_cli.kernels.lubrication import (
+    RANGE,
+    ROUGHNESS,
+    lambda_pair_reference,
+    lambda_wall_reference,
+)
 from saltation_cli.kernels.neighbours import build_neighbour_list
 from saltation_cli.particles.contact_laws import CONTACT_LAWS, contact_duration
 from saltation_cli.state import ParticleState
@@ -50,6 +74,18 @@ class DEM:
     steps_per_contact : sub-steps per contact duration (>= 20; 40 keeps elastic impacts
         energy-conserving to 1e-4).
     skin : extra reach of the neighbour lists [m] (default 0.1 x the smallest diameter).
+        With lubrication it must be at least ``lubrication_range`` x the largest radius.
+    fluid_viscosity : the fluid's dynamic viscosity mu [Pa s], for the lubrication
+        correction; required when ``material.lubrication`` is true, unused otherwise.
+        (``material.lubrication_range`` and ``material.lubrication_roughness`` give
+        eps_delta and eps_sigma; 0.05 and 0.001 when the material lacks them.)
+
+    Raises
+    ------
+    ValueError
+        ``material.lubrication`` without a (non-negative) ``fluid_viscosity``, a roughness
+        not below the range, or (at the first step) a skin shorter than the lubrication
+        range.
     """
 
     def __init__(
@@ -61,6 +97,7 @@ class DEM:
         impact_speed: float,
         steps_per_contact: int = 40,
         skin: float | None = None,
+        fluid_viscosity: float | None = None,
     ) -> None:
         self.lengths = np.asarray(lengths, dtype=np.float64)
         self.periodic = np.array([faces[2 * a] == PERIODIC for a in range(3)])
@@ -75,6 +112,24 @@ class DEM:
         self.impact_speed = float(impact_speed)
         self.steps_per_contact = int(steps_per_contact)
         self.skin = skin
+        self.lubrication = bool(getattr(material, "lubrication", False))
+        self.lub_eps_out = float(getattr(material, "lubrication_range", RANGE))
+        self.lub_eps_in = float(getattr(material, "lubrication_roughness", ROUGHNESS))
+        self.lub_mu = 0.0  # 0: no lubrication correction
+        if self.lubrication:
+            if fluid_viscosity is None:
+                raise ValueError(
+                    "particles.material.lubrication needs the fluid's dynamic viscosity"
+                    " (DEM(..., fluid_viscosity=mu))"
+                )
+            if not fluid_viscosity >= 0.0:
+                raise ValueError(f"fluid_viscosity must be >= 0 Pa s, got {fluid_viscosity}")
+            if not 0.0 < self.lub_eps_in < self.lub_eps_out:
+                raise ValueError(
+                    "need 0 < lubrication_roughness < lubrication_range; got"
+                    f" {self.lub_eps_in:g} and {self.lub_eps_out:g}"
+                )
+            self.lub_mu = float(fluid_viscosity)
         self._cap = 32
         self._nbr = np.zeros((0, self._cap), np.int64)
         self._count = np.zeros(0, np.int64)
@@ -88,6 +143,13 @@ class DEM:
         self._fresh = False
 
     def _ensure_lists(self, state: ParticleState) -> None:
+        if self.lub_mu > 0.0 and len(state):
+            reach = self.lub_eps_out * float(state.radius.max())
+            if self._skin(state) < reach:
+                raise ValueError(
+                    f"the neighbour-list skin {self._skin(state):g} m is shorter than the"
+                    f" lubrication reach lubrication_range x R_max = {reach:g} m"
+                )
         if not self._fresh or self._nbr.shape[0] != len(state):
             self._moved = np.zeros(len(state))
             self._rebuild(state, self._moved)
@@ -97,14 +159,24 @@ class DEM:
     def time_step(self, state: ParticleState) -> float:
         """The DEM step: the shortest head-on contact duration over ``steps_per_contact``.
 
-        Checked for the lightest sphere against its like and against a wall.
+        Checked for the lightest sphere against its like and against a wall. With the
+        lubrication correction also no longer than 0.25 / k, k the damping rate of the
+        saturated lubrication force of that sphere against its like and a wall.
         """
         i = int(np.argmin(state.mass))
         r, m = float(state.radius[i]), float(state.mass[i])
         pair = contact_duration(self.law_id, self.params, r, r, 0.5 * m, self.impact_speed)
         wall = contact_duration(self.law_id, self.params, r, 0.0, m, self.impact_speed)
         # one step more than asked: a contact then spans at least steps_per_contact steps
-        return min(pair, wall) / (self.steps_per_contact + 1)
+        dt = min(pair, wall) / (self.steps_per_contact + 1)
+        if self.lub_mu > 0.0:
+            eps_in, eps_out = self.lub_eps_in, self.lub_eps_out
+            c = 6.0 * math.pi * self.lub_mu * r
+            lam_p = float(lambda_pair_reference(eps_in) - lambda_pair_reference(eps_out))
+            lam_w = float(lambda_wall_reference(eps_in) - lambda_wall_reference(eps_out))
+            rate = max(c * lam_p / (0.5 * m), c * lam_w / m)
+            dt = min(dt, 0.25 / rate)
+        return dt
 
     # -- neighbour lists ------------------------------------------------------------------
     def _skin(self, state: ParticleState) -> float:
@@ -158,6 +230,9 @@ class DEM:
             new_s,
             state.contact_force,
             state.contact_torque,
+            self.lub_mu,
+            self.lub_eps_in,
+            self.lub_eps_out,
         )
         if overflow:
             raise RuntimeError(f"{overflow} spheres have more contacts than history slots")
@@ -224,6 +299,9 @@ class DEM:
             self._count,
             self._moved,
             self._skin(state),
+            self.lub_mu,
+            self.lub_eps_in,
+            self.lub_eps_out,
         )
         if code == -1:
             raise RuntimeError("a neighbour list overflowed: spheres packed beyond reason")

@@ -129,8 +129,8 @@ class ForcingResult(NamedTuple):
     """Outcome of :func:`direct_forcing`.
 
     max_slip : max_l |V_l - U_l| after the last sweep (Euclidean norm over components).
-    history : (sweeps + 1,) max slip before the first sweep (index 0) and after each sweep
-        s (index s); ``history[-1] == max_slip``.
+    history : (sweeps done + 1,) max slip before the first sweep (index 0) and after each
+        sweep s (index s); ``history[-1] == max_slip``.
     marker_force : (M, 3) the marker forces F_l [m/s^2] summed over the sweeps.
     """
 
@@ -152,7 +152,8 @@ def direct_forcing(
     dt: float,
     sweeps: int,
     kernel_id: int,
-    force_out: np.ndarray,
+    force_out: np.ndarray | None = None,
+    tolerance: float = 0.0,
 ) -> ForcingResult:
     r"""Iterative (multi-)direct forcing of the velocity at the markers, in place.
 
@@ -179,12 +180,15 @@ def direct_forcing(
     markers : the markers (positions, weights dV_l).
     marker_velocity : (M, 3) the desired velocities V_l (e.g. ``markers.rigid_velocity``).
     dt : the time step (or sub-step) [s] the forcing acts over.
-    sweeps : the number K of forcing sweeps (K = 0 only measures the slip).
+    sweeps : the number K of forcing sweeps (K = 0 only measures the slip), or the cap
+        on them with a ``tolerance``.
     kernel_id : delta kernel id (``saltation_cli.kernels.delta.KERNELS``).
-    force_out : array shaped like ``vel``; the Eulerian force density
-        :math:`\sum_s f_c` [m/s^2] is ADDED into it (only the unknowns of periodic axes; on
-        wall axes the clipped stencil may write ghost/wall entries, which the halo fill then
-        overrides in ``vel``: keep markers a kernel half-width from walls).
+    force_out : None, or an array shaped like ``vel``; the Eulerian force density
+        :math:`\sum_s f_c` [m/s^2] is then ADDED into it (only the unknowns of periodic
+        axes; on wall axes the clipped stencil may write ghost/wall entries, which the halo
+        fill then overrides in ``vel``: keep markers a kernel half-width from walls).
+    tolerance : stop before a sweep once the max slip is at or below this [m/s] (0: always
+        do ``sweeps`` sweeps).
 
     Returns
     -------
@@ -201,7 +205,7 @@ def direct_forcing(
     T. Kempe, J. Fröhlich, An improved immersed boundary method with direct forcing for the
     simulation of particle laden flows, J. Comput. Phys. 231 (2012) 3663-3684.
     """
-    if vel.shape != (3, *grid.shape) or force_out.shape != vel.shape:
+    if vel.shape != (3, *grid.shape) or (force_out is not None and force_out.shape != vel.shape):
         raise ValueError("vel and force_out must be shaped (3, *grid.shape)")
     if dt <= 0.0 or sweeps < 0:
         raise ValueError("need dt > 0 and sweeps >= 0")
@@ -226,15 +230,17 @@ def direct_forcing(
         _interpolate_all(vel, pos, inv_h, h, kernel_id, per, lengths, u_l)
         slip = target - u_l
         history[s] = float(np.sqrt((slip * slip).sum(axis=1)).max()) if m else 0.0
-        if s == sweeps:
+        if s == sweeps or history[s] <= tolerance:
             break
         for c in range(3):
             f_l[:] = slip[:, c] / dt
             marker_force[:, c] += f_l
-            spread_face(f_l, dv, c, pos, inv_h, h, kernel_id, per, lengths, force_out[c])
+            if force_out is not None:
+                spread_face(f_l, dv, c, pos, inv_h, h, kernel_id, per, lengths, force_out[c])
             f_l *= dt  # u_c += dt f_c, spread directly (no full-grid pass)
             spread_face(f_l, dv, c, pos, inv_h, h, kernel_id, per, lengths, vel[c])
         fill_velocity_halo(vel, grid.faces)
+    history = history[: s + 1]
     return ForcingResult(float(history[-1]), history, marker_force)
 
 

@@ -10,7 +10,7 @@ import numpy as np
 from saltation_cli.config.resolve import ResolvedCase
 from saltation_cli.fluid.diagnostics import diagnose
 from saltation_cli.io.run_directory import RunDirectory
-from saltation_cli.model import FluidModel
+from saltation_cli.model import FluidModel, ParticleFluidModel
 from saltation_cli.simulation import Trigger, advance
 from saltation_cli.stats.profiles import PlaneProfiles
 
@@ -28,8 +28,6 @@ def run_case(
 ) -> FluidModel:
     """Run every phase of ``rc`` and record it in ``run``; return the final model."""
     case = rc.case
-    if case.particles is not None:
-        raise NotAvailable("cases with resolved particles arrive with the immersed boundaries")
     for i, phase in enumerate(case.phases):
         if phase.kind != "simulate":
             raise NotAvailable(
@@ -37,7 +35,8 @@ def run_case(
                 " this version runs 'simulate' phases"
             )
     uses_les = any(p.les for p in case.phases)
-    model = FluidModel.from_case(rc, les=uses_les, workers=threads)
+    builder = FluidModel if case.particles is None else ParticleFluidModel
+    model = builder.from_case(rc, les=uses_les, workers=threads)
     for i, phase in enumerate(case.phases):
         model.solver.set_les(phase.les)
         _run_simulate(rc, model, run, i, phase, progress)
@@ -67,6 +66,13 @@ def _run_simulate(rc, model, run, index, phase, progress) -> None:
             profiles.sample(model.grid, model.state.vel)
 
         callbacks.append((Trigger.from_schedule(case.output.statistics, big_t, t0), sample))
+    if isinstance(model, ParticleFluidModel) and case.output.particles is not None:
+
+        def track(_n, t, _dt):
+            run.append_rows("particles.csv", particle_rows(model, index, t))
+
+        track(0, t0, 0.0)
+        callbacks.append((Trigger.from_schedule(case.output.particles, big_t, t0), track))
 
     run.log(f"phase {label}: {duration:.6g} s")
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
@@ -102,3 +108,21 @@ def profile_columns(rc: ResolvedCase, profiles: PlaneProfiles) -> dict[str, np.n
     grid_y = (np.arange(profiles.ny) + 0.5) * rc.case.domain.lengths[1] / profiles.ny
     cols = {"y": grid_y, **profiles.means()}
     return cols
+
+
+PARTICLE_COLUMNS = ("position", "velocity", "omega", "hydro_force", "hydro_torque")
+
+
+def particle_rows(model: ParticleFluidModel, phase: int, t: float) -> list[dict]:
+    """One row per mobile sphere: id, position, velocity, angular velocity and the
+    hydrodynamic and contact loads of the last step (SI units)."""
+    p = model.particles
+    rows = []
+    for i in np.flatnonzero(~p.fixed):
+        row = {"phase": phase, "time": t, "id": int(p.ids[i])}
+        for name in (*PARTICLE_COLUMNS, "contact_force"):
+            values = getattr(p, name)[i]
+            for axis, v in zip("xyz", values, strict=True):
+                row[f"{name}_{axis}"] = float(v)
+        rows.append(row)
+    return rows

@@ -16,6 +16,7 @@ from saltation_cli.config.resolve import load_case
 from saltation_cli.embedded import cases_dir
 from saltation_cli.io.run_directory import RunDirectory
 from saltation_cli.phases.pipeline import run_case
+from saltation_cli.verify.particles import check_bounce, check_ten_cate, check_zick_homsy
 
 
 @dataclass
@@ -181,6 +182,36 @@ VERIFY_CASES: dict[str, VerifyCase] = {
             "LES of the closed channel at Re_tau = 180 against Moser, Kim & Mansour",
             _check_channel180,
             20.0,
+        ),
+        VerifyCase(
+            "zick_homsy",
+            "zick_homsy_064.toml",
+            "Stokes drag of simple-cubic sphere arrays (phi = 0.064, 0.125; D/dx = 8, 12, 16)"
+            " against Zick & Homsy (1982)",
+            check_zick_homsy,
+            25.0,
+        ),
+        VerifyCase(
+            "ten_cate_e2",
+            "ten_cate_e2.toml",
+            "terminal velocity of a sphere settling in a box, ten Cate et al. (2002) E2",
+            check_ten_cate,
+            15.0,
+        ),
+        VerifyCase(
+            "ten_cate_e4",
+            "ten_cate_e4.toml",
+            "terminal velocity of a sphere settling in a box, ten Cate et al. (2002) E4",
+            check_ten_cate,
+            6.0,
+        ),
+        VerifyCase(
+            "bouncing_sphere",
+            "bouncing_sphere.toml",
+            "restitution of a sphere bouncing on a wall in viscous fluid against"
+            " e/e_dry = exp(-35/St) (Legendre et al. 2005)",
+            check_bounce,
+            6.0,
         ),
     )
 }

@@ -40,7 +40,6 @@ def test_schema_command_prints_the_schema():
     [
         (["restart", "somewhere"], 6),
         (["stats", "somewhere"], 7),
-        (["bench", "ibm"], 5),
     ],
 )
 def test_commands_still_to_come_say_so(args, issue):

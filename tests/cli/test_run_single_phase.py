@@ -84,12 +84,13 @@ def test_blow_up_stops_with_a_clear_message(make_case, tmp_path):
     assert manifest["status"] == "failed" and "blow-up" in manifest["failure"]
 
 
-def test_particle_cases_say_they_are_not_available_yet(tmp_path):
+def test_the_tiny_particle_case_runs(tmp_path):
     from ..conftest import CASES
 
     result = runner.invoke(app, ["run", str(CASES / "tiny.toml"), "-o", str(tmp_path / "r")])
-    assert result.exit_code == 1 and "not available yet" in result.output
-    assert not (tmp_path / "r").exists()  # refused before anything was written
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "r" / "manifest.json").read_text())
+    assert manifest["status"] == "finished" and manifest["phases"][0]["steps"] == 10
 
 
 def test_verify_lists_its_cases():

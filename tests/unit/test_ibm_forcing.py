@@ -187,3 +187,15 @@ def test_from_spheres_wrap_and_skip():
     np.testing.assert_array_equal(kept.owner, full.owner[~mask])
     with pytest.raises(ValueError, match="skip"):
         MarkerSet.from_spheres(centres, radii, DX, skip=mask[:-1])
+
+
+def test_slip_tolerance_stops_the_sweeps_early():
+    ms = fixed_sphere(8)
+    full = direct_forcing(uniform_flow(), GRID, ms, np.zeros((len(ms), 3)), DT, 8, dl.KERNEL_ROMA3)
+    # a tolerance between the slips after sweeps 2 and 3 stops after exactly 3 sweeps
+    tol = 0.5 * (full.history[2] + full.history[3])
+    res = direct_forcing(
+        uniform_flow(), GRID, ms, np.zeros((len(ms), 3)), DT, 8, dl.KERNEL_ROMA3, None, tol
+    )
+    assert len(res.history) == 4 and res.max_slip <= tol < res.history[2]
+    np.testing.assert_array_equal(res.history, full.history[:4])

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -173,6 +174,212 @@ def test_interpolation_and_spreading_are_adjoint(kid, c, periodic):
     sl = tuple(slice(1, -1) if p else slice(None) for p in periodic)
     rhs = (u[sl] * s[sl]).sum() * H.prod()
     assert lhs == pytest.approx(rhs, rel=1e-12, abs=1e-12)
+
+
+# --------------------------------------------------------- parallel (coloured) spreading
+# Grids with x long enough for several x-slabs (slab width >= 2 * slab_reach = 6 cells);
+# CELLS above (nx = 10) has a single slab and takes the serial fallback.
+
+REGISTRY = sorted(dl.KERNELS.values())
+WALL_X = np.array([False, True, True])
+AXES = {"periodic": ALL_PERIODIC, "channel": CHANNEL, "wall-x": WALL_X}
+
+
+class Box:
+    """A grid of ``cells`` over ``lengths`` with the helpers of the tests above."""
+
+    def __init__(self, cells, lengths=(2.0, 0.9, 0.8)):
+        self.lengths = np.array(lengths, dtype=float)
+        self.h = self.lengths / np.array(cells)
+        self.inv_h = 1.0 / self.h
+        self.shape = tuple(n + 2 for n in cells)
+
+    def markers(self, rng, m, periodic, clustered=0):
+        """Random markers (beyond the box on periodic axes, to wrap), a fifth of them within
+        two cells of the x seam/ends, and ``clustered`` more in one narrow x band."""
+        lo = np.where(periodic, -0.5 * self.lengths, 0.0)
+        hi = np.where(periodic, 1.5 * self.lengths, self.lengths)
+        x = rng.uniform(lo, hi, size=(m, 3))
+        seam = rng.uniform(-2.0, 2.0, m // 5) * self.h[0]
+        x[: m // 5, 0] = np.where(
+            seam < 0.0, seam + (self.lengths[0] if not periodic[0] else 0.0), seam
+        )
+        if clustered:
+            band = rng.uniform(0.40, 0.43, clustered) * self.lengths[0]
+            y = rng.uniform(lo, hi, size=(clustered, 3))
+            y[:, 0] = band
+            x = np.concatenate([x, y])
+            x = x[rng.permutation(len(x))]  # markers of one slab interleaved with others
+        return x
+
+    def spread(self, fn, f, w, c, x, kid, periodic, out=None):
+        out = np.zeros(self.shape) if out is None else out.copy()
+        fn(f, w, c, x, self.inv_h, self.h, kid, periodic, self.lengths, out)
+        return out
+
+    def interp(self, field, c, x, kid, periodic):
+        out = np.empty(len(x))
+        ibm.interpolate_face(field, c, x, self.inv_h, self.h, kid, periodic, self.lengths, out)
+        return out
+
+
+def _close(a, ref, rel=1e-12):
+    scale = max(float(np.abs(ref).max()), 1e-300)
+    np.testing.assert_allclose(a, ref, rtol=rel, atol=rel * scale)
+
+
+@pytest.mark.parametrize("kid", REGISTRY)
+def test_slab_layout(kid):
+    reach = ibm.slab_reach(kid)
+    assert reach >= math.ceil(dl.HALF_WIDTH[kid]) + 1
+    for n in range(1, 200):
+        for periodic in (True, False):
+            nslab, span = ibm.slab_layout(n + 2, periodic, kid)
+            assert span == (n if periodic else n + 2)
+            if nslab < 2:  # serial fallback: too short for two slabs
+                assert span < 4 * reach
+                continue
+            if periodic:
+                assert nslab % 2 == 0  # slab 0 and the last one get different colours
+            cell_slab = np.arange(span) * nslab // span
+            widths = np.bincount(cell_slab, minlength=nslab)
+            assert widths.min() >= 2 * reach and widths.max() - widths.min() <= 1
+
+
+@pytest.mark.parametrize("kid", REGISTRY)
+@pytest.mark.parametrize("c", [0, 1, 2])
+@pytest.mark.parametrize("axes", AXES)
+def test_stencil_stays_within_the_slab_reach(kid, c, axes):
+    """Every x-index a marker touches lies within slab_reach of its base cell (cyclically,
+    in the 0-based unknowns, on a periodic axis): the colouring argument."""
+    periodic = AXES[axes]
+    box = Box((37, 9, 8))
+    rng = np.random.default_rng(5 + c)
+    x = box.markers(rng, 400, periodic)
+    x[:20, 0] = np.arange(-10, 10) * 0.5 * box.h[0]  # exact faces and centres
+    reach = ibm.slab_reach(kid)
+    nslab, span = ibm.slab_layout(box.shape[0], bool(periodic[0]), kid)
+    cell_slab = np.arange(span) * nslab // span
+    idx, wts = np.empty(6, np.uint64), np.empty(6)
+    stag = 0.0 if c == 0 else 0.5
+    for xp in x[:, 0]:
+        k = ibm.marker_cell(xp, stag, box.inv_h[0], periodic[0], box.lengths[0], span)
+        assert 0 <= k < span
+        cnt = ibm._axis_stencil(
+            xp, stag, box.inv_h[0], kid, periodic[0], box.lengths[0], box.shape[0], idx, wts
+        )
+        touched = idx[:cnt].astype(np.int64)
+        if periodic[0]:  # unrolled around k: 0-based unknown index k + d
+            d = (touched - 1 - k + span // 2) % span - span // 2
+        else:
+            d = touched - k
+        assert np.all(np.abs(d) <= reach), (xp, k, touched)
+        cells = np.flatnonzero(cell_slab == cell_slab[k])  # the marker's slab
+        assert np.all((k + d >= cells[0] - reach) & (k + d <= cells[-1] + reach))
+
+
+@pytest.mark.parametrize("kid", REGISTRY)
+def test_axis_weights_equal_the_delta_function(kid):
+    """The closed-form weights (one square root per axis) equal delta1d point by point."""
+    rng = np.random.default_rng(9)
+    n = 20
+    q = np.concatenate([rng.uniform(2.0, 18.0, 300), np.arange(4.0, 16.0, 0.5)])
+    idx, wts = np.empty(6, np.uint64), np.empty(6)
+    for qq in q:
+        cnt = ibm._axis_stencil(qq, 0.0, 1.0, kid, False, 1.0, n + 2, idx, wts)
+        dense = np.zeros(n + 2)
+        dense[idx[:cnt].astype(np.int64)] = wts[:cnt]
+        expected = np.array([dl.delta1d(kid, i - qq) for i in range(n + 2)])
+        np.testing.assert_allclose(dense, expected, rtol=0.0, atol=2e-16)
+        assert dense.sum() == pytest.approx(1.0, abs=1e-14)
+
+
+@pytest.mark.parametrize("kid", REGISTRY)
+@pytest.mark.parametrize("c", [0, 1, 2])
+@pytest.mark.parametrize("axes", AXES)
+@pytest.mark.parametrize("nx", [12, 18, 30, 37, 64])
+def test_parallel_spread_equals_numpy_twin(kid, c, axes, nx):
+    """Two slabs (nx = 12), odd counts cut to even (18, 30), uneven widths (37), many slabs;
+    markers near the x seam/ends and one crowded slab."""
+    periodic = AXES[axes]
+    box = Box((nx, 7, 6))
+    assert ibm.slab_layout(box.shape[0], bool(periodic[0]), kid)[0] >= 2  # not serial
+    rng = np.random.default_rng(nx + 10 * c + 100 * kid)
+    x = box.markers(rng, 60, periodic, clustered=120)
+    f, w = rng.standard_normal(len(x)), rng.uniform(0.5, 1.5, len(x)) * box.h.prod()
+    base = rng.standard_normal(box.shape)  # spreading adds into what is there
+    ref = ibm.spread_face_ref(f, w, c, x, box.h, kid, periodic, box.lengths, base.copy())
+    _close(box.spread(ibm.spread_face, f, w, c, x, kid, periodic, base), ref)
+    _close(box.spread(ibm.spread_face_serial, f, w, c, x, kid, periodic, base), ref)
+
+
+@pytest.mark.parametrize("kid", REGISTRY)
+@pytest.mark.parametrize("axes", AXES)
+def test_parallel_spread_independent_of_thread_count(kid, axes):
+    """Bit for bit the same sums with 1 and 2 threads (and from one call to the next)."""
+    periodic = AXES[axes]
+    box = Box((96, 12, 10), lengths=(3.0, 0.4, 0.3))
+    rng = np.random.default_rng(31 + kid)
+    x = box.markers(rng, 4000, periodic, clustered=3000)
+    f, w = rng.standard_normal(len(x)), rng.uniform(0.5, 1.5, len(x)) * box.h.prod()
+    base = rng.standard_normal(box.shape)
+    threads = numba.get_num_threads()
+    try:
+        results = {}
+        for n in (1, 2, 2):
+            numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+            for c in range(3):
+                out = box.spread(ibm.spread_face, f, w, c, x, kid, periodic, base)
+                if (c, n) in results:
+                    np.testing.assert_array_equal(out, results[c, n])
+                results[c, n] = out
+    finally:
+        numba.set_num_threads(threads)
+    for c in range(3):
+        np.testing.assert_array_equal(results[c, 1], results[c, 2])
+        serial = box.spread(ibm.spread_face_serial, f, w, c, x, kid, periodic, base)
+        _close(results[c, 1] - base, serial - base)
+
+
+@pytest.mark.parametrize("kid", REGISTRY)
+@pytest.mark.parametrize("c", [0, 1, 2])
+@pytest.mark.parametrize("axes", AXES)
+def test_parallel_spread_is_adjoint_to_interpolation(kid, c, axes):
+    periodic = AXES[axes]
+    box = Box((40, 9, 8))
+    rng = np.random.default_rng(41 + c)
+    u = rng.standard_normal(box.shape)
+    x = box.markers(rng, 300, periodic, clustered=200)
+    f, w = rng.standard_normal(len(x)), rng.uniform(0.5, 1.5, len(x)) * box.h.prod()
+    np.testing.assert_allclose(
+        box.interp(u, c, x, kid, periodic),
+        ibm.interpolate_face_ref(u, c, x, box.h, kid, periodic, box.lengths),
+        rtol=1e-13,
+        atol=1e-13,
+    )
+    lhs = (box.interp(u, c, x, kid, periodic) * f * w).sum()
+    s = box.spread(ibm.spread_face, f, w, c, x, kid, periodic)
+    sl = tuple(slice(1, -1) if p else slice(None) for p in periodic)
+    rhs = (u[sl] * s[sl]).sum() * box.h.prod()
+    assert lhs == pytest.approx(rhs, rel=1e-12, abs=1e-12)
+
+
+def test_spread_without_markers_and_with_a_non_finite_one():
+    box = Box((40, 9, 8))
+    kid = dl.KERNEL_ROMA3
+    base = np.random.default_rng(3).standard_normal(box.shape)
+    none = np.zeros((0, 3))
+    out = box.spread(ibm.spread_face, np.zeros(0), np.zeros(0), 0, none, kid, CHANNEL, base)
+    np.testing.assert_array_equal(out, base)
+    x = np.array([[0.5, 0.4, 0.3], [np.nan, 0.4, 0.3], [0.7, np.inf, 0.3]])
+    f, w = np.ones(3), np.full(3, box.h.prod())
+    for periodic in (CHANNEL, WALL_X):
+        out = box.spread(ibm.spread_face, f, w, 0, x, kid, periodic)
+        ref = ibm.spread_face_ref(
+            f[:1], w[:1], 0, x[:1], box.h, kid, periodic, box.lengths, 0 * out
+        )
+        _close(out, ref)  # the non-finite markers touch nothing
+        assert np.all(box.interp(out, 0, x, kid, periodic)[1:] == 0.0)
 
 
 # --------------------------------------------------------------------------------- markers

@@ -1,0 +1,180 @@
+"""Sums of the particle-fluid coupling (numba): IBM loads per sphere, fluid inside a sphere.
+
+Conventions of ``README.md``: staggered velocity ``vel`` (3, nx+2, ny+2, nz+2) with one
+ghost layer; component c of face index (i, j, k) sits at ``(i - s_0) h_0, (j - s_1) h_1,
+(k - s_2) h_2`` with ``s_a = 0`` for a == c and 1/2 otherwise. The unknowns are indices
+1..n on every axis (on a wall axis the face 0 is the wall, zero normal velocity).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def marker_loads(marker_force, weights, offsets, owner, force, torque):
+    """force[p] += sum_l F_l dV_l and torque[p] += sum_l r_l x F_l dV_l over p's markers."""
+    for m in range(marker_force.shape[0]):
+        p = owner[m]
+        fx = marker_force[m, 0] * weights[m]
+        fy = marker_force[m, 1] * weights[m]
+        fz = marker_force[m, 2] * weights[m]
+        rx, ry, rz = offsets[m, 0], offsets[m, 1], offsets[m, 2]
+        force[p, 0] += fx
+        force[p, 1] += fy
+        force[p, 2] += fz
+        torque[p, 0] += ry * fz - rz * fy
+        torque[p, 1] += rz * fx - rx * fz
+        torque[p, 2] += rx * fy - ry * fx
+
+
+@njit(cache=True)
+def _cv_fraction(x, y, z, hx, hy, hz, cx, cy, cz, r):
+    """Solid fraction of the box centred at (x, y, z), sides h, in the sphere (c, r):
+    exact 0/1 away from the surface, the corner level set of Kempe & Froehlich near it."""
+    dx, dy, dz = x - cx, y - cy, z - cz
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    half_diag = 0.5 * math.sqrt(hx * hx + hy * hy + hz * hz)
+    if d - half_diag >= r:
+        return 0.0
+    if d + half_diag <= r:
+        return 1.0
+    neg = 0.0
+    tot = 0.0
+    for a in range(2):
+        ex = dx + (a - 0.5) * hx
+        for b in range(2):
+            ey = dy + (b - 0.5) * hy
+            for q in range(2):
+                ez = dz + (q - 0.5) * hz
+                phi = math.sqrt(ex * ex + ey * ey + ez * ez) - r
+                tot += abs(phi)
+                if phi < 0.0:
+                    neg -= phi
+    return neg / tot if tot > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def _unknown(i, n, periodic):
+    """The stored unknown 1..n of (unwrapped) index i, or -1 off a wall axis."""
+    if periodic:
+        return (i - 1) % n + 1
+    return i if 1 <= i <= n else -1
+
+
+@njit(cache=True, parallel=True)
+def inner_integrals(vel, spheres, centres, radii, h, periodic, linear, angular):
+    """linear[q] = sum alpha u dV, angular[q] = sum alpha r x u dV over sphere spheres[q].
+
+    ``alpha`` is the solid fraction of each face's control volume (:func:`_cv_fraction`),
+    ``r`` the face position minus the centre (not wrapped), ``dV = hx hy hz``.
+    """
+    n = (vel.shape[1] - 2, vel.shape[2] - 2, vel.shape[3] - 2)
+    dvol = h[0] * h[1] * h[2]
+    for q in prange(spheres.shape[0]):
+        p = spheres[q]
+        cx, cy, cz = centres[p, 0], centres[p, 1], centres[p, 2]
+        r = radii[p]
+        lx = ly = lz = 0.0
+        ax = ay = az = 0.0
+        for c in range(3):
+            s0 = 0.0 if c == 0 else 0.5
+            s1 = 0.0 if c == 1 else 0.5
+            s2 = 0.0 if c == 2 else 0.5
+            lo0 = math.floor((cx - r) / h[0] + s0) - 1
+            hi0 = math.floor((cx + r) / h[0] + s0) + 2
+            lo1 = math.floor((cy - r) / h[1] + s1) - 1
+            hi1 = math.floor((cy + r) / h[1] + s1) + 2
+            lo2 = math.floor((cz - r) / h[2] + s2) - 1
+            hi2 = math.floor((cz + r) / h[2] + s2) + 2
+            for i in range(lo0, hi0 + 1):
+                ii = _unknown(i, n[0], periodic[0])
+                if ii < 0:
+                    continue
+                x = (i - s0) * h[0]
+                for j in range(lo1, hi1 + 1):
+                    jj = _unknown(j, n[1], periodic[1])
+                    if jj < 0:
+                        continue
+                    y = (j - s1) * h[1]
+                    for k in range(lo2, hi2 + 1):
+                        kk = _unknown(k, n[2], periodic[2])
+                        if kk < 0:
+                            continue
+                        z = (k - s2) * h[2]
+                        alpha = _cv_fraction(x, y, z, h[0], h[1], h[2], cx, cy, cz, r)
+                        if alpha == 0.0:
+                            continue
+                        u = alpha * vel[c, ii, jj, kk] * dvol
+                        rx, ry, rz = x - cx, y - cy, z - cz
+                        if c == 0:
+                            lx += u
+                            ay += rz * u
+                            az -= ry * u
+                        elif c == 1:
+                            ly += u
+                            az += rx * u
+                            ax -= rz * u
+                        else:
+                            lz += u
+                            ax += ry * u
+                            ay -= rx * u
+        linear[q, 0] = lx
+        linear[q, 1] = ly
+        linear[q, 2] = lz
+        angular[q, 0] = ax
+        angular[q, 1] = ay
+        angular[q, 2] = az
+
+
+def inner_integrals_ref(vel, spheres, centres, radii, h, periodic):
+    """numpy twin of :func:`inner_integrals` (loops over every unknown; small grids only)."""
+    n = np.array(vel.shape[1:]) - 2
+    dvol = float(np.prod(h))
+    linear = np.zeros((len(spheres), 3))
+    angular = np.zeros((len(spheres), 3))
+    for q, p in enumerate(spheres):
+        for c in range(3):
+            s = np.where(np.arange(3) == c, 0.0, 0.5)
+            idx = [np.arange(1, n[a] + 1) for a in range(3)]
+            coords = [(idx[a] - s[a]) * h[a] for a in range(3)]
+            # nearest periodic image of each coordinate relative to the centre
+            rel = []
+            for a in range(3):
+                d = coords[a] - centres[p, a]
+                if periodic[a]:
+                    length = n[a] * h[a]
+                    d = d - length * np.round(d / length)
+                rel.append(d)
+            rx, ry, rz = np.meshgrid(*rel, indexing="ij")
+            alpha = np.vectorize(_cv_fraction_np)(rx, ry, rz, h[0], h[1], h[2], radii[p])
+            u = alpha * vel[c, 1:-1, 1:-1, 1:-1] * dvol
+            linear[q, c] = u.sum()
+            r = (rx, ry, rz)
+            e = np.zeros(3)
+            e[c] = 1.0
+            for a in range(3):  # (r x e_c)_a u
+                b, d = (a + 1) % 3, (a + 2) % 3
+                angular[q, a] += ((r[b] * e[d] - r[d] * e[b]) * u).sum()
+    return linear, angular
+
+
+def _cv_fraction_np(dx, dy, dz, hx, hy, hz, r):
+    """Plain-Python twin of :func:`_cv_fraction` with the offset from the centre given."""
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    half_diag = 0.5 * math.sqrt(hx * hx + hy * hy + hz * hz)
+    if d - half_diag >= r:
+        return 0.0
+    if d + half_diag <= r:
+        return 1.0
+    phis = [
+        math.sqrt((dx + a * hx) ** 2 + (dy + b * hy) ** 2 + (dz + q * hz) ** 2) - r
+        for a in (-0.5, 0.5)
+        for b in (-0.5, 0.5)
+        for q in (-0.5, 0.5)
+    ]
+    tot = sum(abs(v) for v in phis)
+    return sum(-v for v in phis if v < 0.0) / tot if tot > 0.0 else 0.0

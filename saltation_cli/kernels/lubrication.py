@@ -1,0 +1,121 @@
+"""Normal lubrication correction of the DEM (numba), with numpy twins for the tests.
+
+The immersed-boundary solver resolves the squeeze flow between two approaching surfaces
+only down to gaps of about a grid cell; below that the DEM adds the unresolved part of the
+normal lubrication force (Costa et al. 2015).
+
+Notes
+-----
+With the gap :math:`h` (surface to surface; a sphere and a wall: centre distance to the
+wall less :math:`R`) and :math:`\\varepsilon = h / R`, the normal lubrication force on a
+sphere, along the unit normal :math:`n` that points from it to its partner, is
+
+.. math::
+
+    F = -6 \\pi \\mu R u_n \\, [\\lambda(\\max(\\varepsilon, \\varepsilon_\\sigma))
+        - \\lambda(\\varepsilon_\\Delta)]
+    \\quad \\text{for } 0 \\le \\varepsilon < \\varepsilon_\\Delta,
+
+and zero for :math:`\\varepsilon \\ge \\varepsilon_\\Delta` (the fluid solver resolves the
+interaction) and for :math:`\\varepsilon < 0` (overlap: the contact model takes over).
+:math:`\\mu` is the dynamic viscosity [Pa s], :math:`u_n = (v_i - v_j) \\cdot n` the
+normal approach velocity (positive while approaching), so the force opposes approach and
+separation alike. Below :math:`\\varepsilon_\\sigma` (surface roughness) the force is
+saturated at its value for :math:`\\varepsilon_\\sigma`. The asymptotic expansions for small
+gaps are (Jeffrey 1982; Cox & Brenner 1967)
+
+.. math::
+
+    \\lambda_{pp} = \\frac{1}{2\\varepsilon} - \\frac{9}{20} \\ln\\varepsilon
+        - \\frac{3}{56} \\varepsilon \\ln\\varepsilon + 1.346, \\qquad
+    \\lambda_{pw} = \\frac{1}{\\varepsilon} - \\frac{1}{5} \\ln\\varepsilon
+        - \\frac{1}{21} \\varepsilon \\ln\\varepsilon + 0.9713,
+
+for two equal spheres of radius :math:`R` and a sphere and a plane wall. For two spheres
+of unequal radii the pair formula is used with the reduced radius
+:math:`R = 2 R_i R_j / (R_i + R_j)` (which is :math:`R` for equal spheres), both in
+:math:`\\varepsilon = h / R` and in the prefactor.
+
+Jeffrey's :math:`\\lambda_{pp}` is the resistance of two spheres that each approach at
+:math:`U`, a relative velocity :math:`2U`, so for a pair the force is evaluated with
+:math:`U = u_n / 2`: :math:`F = -6\\pi\\mu R (u_n/2) [\\lambda_{pp}(\\varepsilon) -
+\\lambda_{pp}(\\varepsilon_\\Delta)]`, whose leading term :math:`3\\pi\\mu R^2 u_n / (2h)` is
+Reynolds' squeeze-film force :math:`6 \\pi \\mu r^{*2} u_n / h`,
+:math:`r^* = R_i R_j / (R_i + R_j) = R/2`. The sphere-wall law uses :math:`u_n` itself.
+
+References
+----------
+Costa, P., Boersma, B. J., Westerweel, J. & Breugem, W.-P. 2015 Collision model for fully
+resolved simulations of flows laden with finite-size particles. Phys. Rev. E 92, 053012.
+
+Jeffrey, D. J. 1982 Low-Reynolds-number flow between converging spheres. Mathematika 29,
+58-66.
+
+Cox, R. G. & Brenner, H. 1967 The slow motion of a sphere through a viscous fluid towards
+a plane surface - II Small gap widths, including inertial effects. Chem. Eng. Sci. 22,
+1753-1777.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+RANGE = 0.05  # eps_delta of Costa et al. (D/dx = 16) [-]
+ROUGHNESS = 0.001  # eps_sigma of Costa et al. [-]
+
+
+@njit(cache=True, inline="always")
+def lambda_pair(eps):
+    """lambda_pp(eps) of two equal spheres, eps = h / R > 0."""
+    ln = np.log(eps)
+    return 0.5 / eps - 0.45 * ln - (3.0 / 56.0) * eps * ln + 1.346
+
+
+@njit(cache=True, inline="always")
+def lambda_wall(eps):
+    """lambda_pw(eps) of a sphere and a plane wall, eps = h / R > 0."""
+    ln = np.log(eps)
+    return 1.0 / eps - 0.2 * ln - (1.0 / 21.0) * eps * ln + 0.9713
+
+
+@njit(cache=True, inline="always")
+def lubrication_force(wall, mu, r, un, eps, eps_in, eps_out):
+    """Normal lubrication force on a sphere along the normal towards its partner [N].
+
+    ``wall``: partner is a plane wall (else a sphere); ``mu`` dynamic viscosity [Pa s];
+    ``r`` the radius of the formula [m] (the reduced radius for a pair); ``un`` the normal
+    approach velocity [m/s]; ``eps`` the gap over ``r``; ``eps_in``/``eps_out`` the
+    roughness eps_sigma and the range eps_delta. Zero outside 0 <= eps < eps_out.
+    """
+    if eps < 0.0 or eps >= eps_out:
+        return 0.0
+    e = eps if eps > eps_in else eps_in
+    if wall:
+        lam = lambda_wall(e) - lambda_wall(eps_out)
+    else:  # Jeffrey's lambda_pp is for each sphere moving at un / 2
+        lam = 0.5 * (lambda_pair(e) - lambda_pair(eps_out))
+    return -6.0 * np.pi * mu * r * un * lam
+
+
+# -- numpy twins ----------------------------------------------------------------------------
+def lambda_pair_reference(eps):
+    """Numpy twin of :func:`lambda_pair` (arrays welcome)."""
+    eps = np.asarray(eps, dtype=np.float64)
+    return 1.0 / (2.0 * eps) - 9.0 / 20.0 * np.log(eps) - 3.0 / 56.0 * eps * np.log(eps) + 1.346
+
+
+def lambda_wall_reference(eps):
+    """Numpy twin of :func:`lambda_wall` (arrays welcome)."""
+    eps = np.asarray(eps, dtype=np.float64)
+    return 1.0 / eps - 1.0 / 5.0 * np.log(eps) - 1.0 / 21.0 * eps * np.log(eps) + 0.9713
+
+
+def lubrication_force_reference(wall, mu, r, un, eps, eps_in=ROUGHNESS, eps_out=RANGE):
+    """Numpy twin of :func:`lubrication_force` (arrays welcome)."""
+    lam = lambda_wall_reference if wall else lambda_pair_reference
+    eps = np.asarray(eps, dtype=np.float64)
+    inside = (eps >= 0.0) & (eps < eps_out)
+    e = np.where(inside, np.maximum(eps, eps_in), eps_out)  # no log of <= 0 outside
+    half = 1.0 if wall else 0.5  # a pair: each sphere moves at un / 2 in Jeffrey's lambda
+    return np.where(inside, -6.0 * np.pi * mu * r * un * half * (lam(e) - lam(eps_out)), 0.0)

@@ -1,0 +1,243 @@
+"""Four-way coupling of resolved spheres and fluid: IBM forcing, Newton-Euler, DEM.
+
+One fluid step of length dt does, in this order:
+
+1. the fluid step (AB2 or RK3), during which the time scheme calls
+   :meth:`ImmersedSpheres.force` on every predictor: iterative direct forcing towards the
+   rigid-body velocity of the markers at the start of the step, the marker impulses summed;
+2. :meth:`ImmersedSpheres.after_fluid_step`: the hydrodynamic load on each sphere from the
+   summed IBM impulse plus the inner-fluid correction, buoyancy, then the DEM sub-steps with
+   these loads frozen (contacts, walls, lubrication), and the markers moved.
+
+Notes
+-----
+Newton-Euler with the inner-fluid correction (Kempe & Fröhlich 2012, Eqs. 12-13; Uhlmann
+2005, Eqs. 19-20; gravity acts on the particle only, the fluid's hydrostatic part being
+absorbed in the pressure):
+
+.. math::
+    m_p \\frac{d\\mathbf{u}_p}{dt} = -\\rho_f \\sum_l \\mathbf{F}_l \\Delta V_l
+        + \\rho_f \\frac{d}{dt}\\int_{V_p} \\mathbf{u}\\,dV + (\\rho_p - \\rho_f) V_p \\mathbf{g}
+        + \\mathbf{F}_c,\\qquad
+    I_p \\frac{d\\boldsymbol{\\omega}_p}{dt} = -\\rho_f \\sum_l \\mathbf{r}_l \\times
+        \\mathbf{F}_l \\Delta V_l + \\rho_f \\frac{d}{dt}\\int_{V_p} \\mathbf{r} \\times
+        \\mathbf{u}\\,dV + \\mathbf{T}_c.
+
+Discretely, over the step :math:`n \\to n+1` the IBM impulse is
+:math:`-\\rho_f \\sum_k \\delta t_k \\sum_l \\mathbf{F}^k_l \\Delta V_l` (stages k) and the
+inner-fluid impulse :math:`\\rho_f (J^{n+1} - J^n)` with :math:`J^{n+1} = \\int \\alpha(
+\\mathbf{x}_p^n)\\,\\mathbf{u}^{n+1} dV`: the integral of the new field over the sphere
+where the forcing held it (solid fraction :math:`\\alpha` of each face's control volume).
+Both are exactly the momentum the fluid gives up, so the total
+:math:`\\rho_f \\sum \\mathbf{u}\\,dV - \\rho_f J^n + \\sum_p m_p \\mathbf{u}_p` of a
+periodic box without external force is constant to round-off. The markers, their target
+velocities and the integration volume are those of the start of the step, also within the
+RK3 stages (the coupling is explicit, first order in time at the interface).
+
+References
+----------
+T. Kempe, J. Fröhlich, An improved immersed boundary method with direct forcing for the
+simulation of particle laden flows, J. Comput. Phys. 231 (2012) 3663-3684.
+M. Uhlmann, J. Comput. Phys. 209 (2005) 448-476.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from saltation_cli.grid import StaggeredGrid
+from saltation_cli.kernels.coupling import inner_integrals, marker_loads
+from saltation_cli.kernels.delta import KERNELS
+from saltation_cli.particles.ibm import MarkerSet, _wrap, direct_forcing
+from saltation_cli.particles.markers import buried_mask
+from saltation_cli.state import ParticleState
+
+
+def _concat(sets: list[MarkerSet]) -> MarkerSet:
+    return MarkerSet(
+        np.ascontiguousarray(np.concatenate([s.positions for s in sets])),
+        np.concatenate([s.weights for s in sets]),
+        np.concatenate([s.owner for s in sets]),
+        np.concatenate([s.offsets for s in sets]),
+    )
+
+
+class ImmersedSpheres:
+    """The spheres as the fluid solver's immersed boundaries, and their motion.
+
+    Parameters
+    ----------
+    grid : the fluid grid (uniform spacing: the markers are laid out for one dx).
+    particles : the spheres; ``fixed`` ones are forced to rest and never move.
+    dem : a :class:`~saltation_cli.particles.dem.DEM` for the mobile spheres (None when all
+        are fixed).
+    rho_f : fluid density [kg/m^3]; gravity : (3,) [m/s^2], acting on the particles.
+    kernel : a key of :data:`saltation_cli.kernels.delta.KERNELS`.
+    sweeps : forcing sweeps per predictor (the cap when ``slip_tolerance`` is given).
+    slip_tolerance : stop sweeping once the max marker slip is below this [m/s].
+    retraction : inward marker retraction [cells]; markers_per_sphere : None = Uhlmann's.
+    skip_buried : drop markers of fixed spheres that lie inside another fixed sphere or
+        below a no-slip bed wall at y = 0 (they force fluid that is solid anyway).
+    """
+
+    def __init__(
+        self,
+        grid: StaggeredGrid,
+        particles: ParticleState,
+        dem=None,
+        *,
+        rho_f: float,
+        gravity=(0.0, 0.0, 0.0),
+        kernel: str = "roma3",
+        sweeps: int = 3,
+        slip_tolerance: float | None = None,
+        retraction: float = 0.0,
+        markers_per_sphere: int | None = None,
+        skip_buried: bool = True,
+    ) -> None:
+        h = np.asarray(grid.spacing, dtype=float)
+        if np.ptp(h) > 1e-6 * h.max():
+            raise ValueError(f"the immersed boundaries need equal cell sides, got {tuple(h)}")
+        if kernel not in KERNELS:
+            raise ValueError(f"unknown delta kernel {kernel!r}; known: {sorted(KERNELS)}")
+        self.grid = grid
+        self.particles = particles
+        self.dem = dem
+        self.rho_f = float(rho_f)
+        self.gravity = np.asarray(gravity, dtype=float)
+        self.kernel_id = KERNELS[kernel]
+        self.sweeps = int(sweeps)
+        self.tolerance = 0.0 if slip_tolerance is None else float(slip_tolerance)
+        self.h = h
+        self.lengths = np.asarray(grid.lengths, dtype=float)
+        self.periodic = np.asarray(grid.periodic, dtype=np.bool_)
+        self.fixed_idx = np.flatnonzero(particles.fixed)
+        self.mobile_idx = np.flatnonzero(~particles.fixed).astype(np.int64)
+        if len(self.mobile_idx) and dem is None:
+            raise ValueError("mobile spheres need a DEM")
+        span = float(particles.diameter.max(initial=0.0)) / h + 4.0
+        if np.any(self.periodic & (np.asarray(grid.cells) < span)):
+            raise ValueError("a periodic axis is shorter than a sphere plus 4 cells")
+        wall_y = 0.0 if grid.faces[2] == 1 else None  # a no-slip bed at y = 0
+        pos, rad = particles.position, particles.radius
+        sets = []
+        for idx, skip in ((self.fixed_idx, skip_buried), (self.mobile_idx, False)):
+            ms = MarkerSet.from_spheres(
+                pos[idx],
+                rad[idx],
+                float(h[0]),
+                retraction=retraction,
+                count=markers_per_sphere,
+                lengths=self.lengths,
+                periodic=self.periodic,
+            )
+            if skip and len(idx):
+                buried = buried_mask(
+                    pos[idx],
+                    rad[idx],
+                    pos[idx][ms.owner] + ms.offsets,
+                    ms.owner,
+                    wall_y,
+                    tuple(bool(p) for p in self.periodic),
+                    self.lengths,
+                )
+                ms = ms.select(~buried)
+            ms.owner = idx[ms.owner].astype(np.int64)
+            sets.append(ms)
+        self.n_fixed_markers = len(sets[0])
+        self.markers = _concat(sets)
+        self._target = np.zeros((len(self.markers), 3))
+        self._impulse = np.zeros((len(self.markers), 3))
+        n_mob = len(self.mobile_idx)
+        self._inner_lin = np.zeros((n_mob, 3))
+        self._inner_ang = np.zeros((n_mob, 3))
+        self.max_slip = 0.0
+        self.sweeps_done = 0
+        self._refresh_markers()
+
+    # -- marker bookkeeping --------------------------------------------------------------
+    def _refresh_markers(self) -> None:
+        """Positions and rigid-body velocities of the mobile spheres' markers."""
+        nf = self.n_fixed_markers
+        if nf == len(self.markers):
+            return
+        ms = self.markers
+        owner = ms.owner[nf:]
+        p = self.particles
+        ms.positions[nf:] = p.position[owner] + ms.offsets[nf:]
+        _wrap(ms.positions[nf:], self.lengths, self.periodic)
+        self._target[nf:] = p.velocity[owner] + np.cross(p.omega[owner], ms.offsets[nf:])
+
+    def _inner(self, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lin = np.zeros((len(self.mobile_idx), 3))
+        ang = np.zeros_like(lin)
+        if len(self.mobile_idx):
+            inner_integrals(
+                vel,
+                self.mobile_idx,
+                self.particles.position,
+                self.particles.radius,
+                self.h,
+                self.periodic,
+                lin,
+                ang,
+            )
+        return lin, ang
+
+    def start(self, vel: np.ndarray) -> None:
+        """Take the inner-fluid integrals of the initial field (call before the first step)."""
+        self._inner_lin, self._inner_ang = self._inner(vel)
+        if self.dem is not None:
+            self.dem.initialize(self.particles)
+
+    @property
+    def inner_momentum(self) -> np.ndarray:
+        """(mobile, 3) rho_f J: the fluid momentum counted inside each mobile sphere [kg m/s]."""
+        return self.rho_f * self._inner_lin
+
+    # -- the hooks ---------------------------------------------------------------------------
+    def force(self, vel: np.ndarray, dt: float) -> None:
+        """Direct forcing of the predictor ``vel`` over ``dt`` (the fluid solver's hook)."""
+        res = direct_forcing(
+            vel,
+            self.grid,
+            self.markers,
+            self._target,
+            dt,
+            self.sweeps,
+            self.kernel_id,
+            None,
+            self.tolerance,
+        )
+        self._impulse += dt * res.marker_force
+        self.max_slip = res.max_slip
+        self.sweeps_done = len(res.history) - 1
+
+    def after_fluid_step(self, vel: np.ndarray, dt: float) -> int:
+        """Hydrodynamic loads of the step just taken, then the particles' motion over ``dt``.
+
+        Fills ``particles.hydro_force``/``hydro_torque``; returns the DEM sub-step count.
+        """
+        p = self.particles
+        force = np.zeros((len(p), 3))
+        torque = np.zeros((len(p), 3))
+        ms = self.markers
+        marker_loads(self._impulse, ms.weights, ms.offsets, ms.owner, force, torque)
+        self._impulse[...] = 0.0
+        force *= -self.rho_f / dt
+        torque *= -self.rho_f / dt
+        mob = self.mobile_idx
+        substeps = 0
+        if len(mob):
+            lin, ang = self._inner(vel)
+            force[mob] += self.rho_f * (lin - self._inner_lin) / dt
+            torque[mob] += self.rho_f * (ang - self._inner_ang) / dt
+            self._inner_lin, self._inner_ang = lin, ang
+        p.hydro_force[...] = force
+        p.hydro_torque[...] = torque
+        if len(mob):
+            volume = np.pi * p.diameter[mob] ** 3 / 6.0
+            force[mob] += ((p.density[mob] - self.rho_f) * volume)[:, None] * self.gravity
+            substeps = self.dem.advance(p, force, torque, dt)
+            self._refresh_markers()
+        return substeps

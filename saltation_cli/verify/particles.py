@@ -1,0 +1,312 @@
+"""Verification of the resolved particles: Stokes drag of a sphere array (Zick & Homsy
+1982), a sphere settling in a box (ten Cate et al. 2002), a sphere bouncing on a wall in
+viscous fluid (Legendre et al. 2005).
+
+Each check returns :class:`~saltation_cli.verify.cases.VerifyResult` rows and writes its
+measurements (CSV) and, where there is a time history, a PNG plot into the output folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from saltation_cli.config.resolve import ResolvedCase, load_case
+from saltation_cli.embedded import cases_dir
+from saltation_cli.fluid.navier_stokes import FluidSolver, bulk_velocity
+from saltation_cli.grid import StaggeredGrid
+from saltation_cli.io.run_directory import atomic_write_text
+from saltation_cli.model import ParticleFluidModel
+from saltation_cli.particles.coupling import ImmersedSpheres
+from saltation_cli.simulation import Trigger, advance
+from saltation_cli.state import FlowState, ParticleState
+
+# ----------------------------------------------------------------------------------------
+# Zick & Homsy (1982): simple-cubic array of fixed spheres in Stokes flow
+
+ZICK_HOMSY_K = {0.064: 2.810, 0.125: 4.292}  # K = F / (6 pi mu a U), U superficial
+# box cells giving D/dx ~ 8, 12, 16 at each solid fraction
+ZICK_HOMSY_CELLS = {0.064: (16, 24, 32), 0.125: (13, 19, 26)}
+
+
+def zick_homsy_drag(rc: ResolvedCase, phi: float, n: int, threads: int = 1) -> dict:
+    """Steady drag coefficient K of one fixed sphere in a periodic cube of n^3 cells.
+
+    The cube, fluid, body force and IBM settings are the case's; the sphere diameter is
+    set by ``phi``. The run stops when the box-mean velocity changes by less than 2e-6 of
+    itself over 250 steps. At steady state the drag balances the body force on the box:
+    K = f L^3 / (6 pi nu a U).
+    """
+    case = rc.case
+    length = case.domain.lengths[0]
+    nu = case.fluid.kinematic_viscosity
+    f = case.forcing.body_force[0]
+    grid = StaggeredGrid.from_names((n, n, n), (length,) * 3, case.domain.boundaries.names())
+    radius = 0.5 * length * (6.0 * phi / math.pi) ** (1.0 / 3.0)
+    solver = FluidSolver(grid, nu, body_force=(f, 0.0, 0.0), workers=threads)
+    state = FlowState.zeros(grid)
+    spheres = ParticleState.from_arrays(
+        [[0.5 * length] * 3], 2.0 * radius, case.particles.material.density, fixed=[True]
+    )
+    ibm = case.ibm
+    coupling = ImmersedSpheres(
+        grid,
+        spheres,
+        rho_f=case.fluid.density,
+        kernel=str(ibm.kernel),
+        sweeps=ibm.forcing_sweeps,
+        retraction=ibm.retraction,
+    )
+    solver.immersed = coupling
+    coupling.start(state.vel)
+    dt = case.numerics.viscous_limit * 0.8 / (2.0 * nu * 3.0 / grid.spacing[0] ** 2)
+    wall0, previous, u = time.perf_counter(), 0.0, 0.0
+    for step in range(1, 1_000_001):
+        solver.step(state, dt)
+        coupling.after_fluid_step(state.vel, dt)
+        if step % 250 == 0:
+            u = bulk_velocity(grid, state.vel)
+            if abs(u - previous) < 2e-6 * abs(u):
+                break
+            previous = u
+    k = f * length**3 / (6.0 * math.pi * nu * radius * u)
+    drag = float(spheres.hydro_force[0, 0])
+    return {
+        "phi": phi,
+        "cells": n,
+        "d_over_dx": 2.0 * radius / grid.spacing[0],
+        "retraction_cells": ibm.retraction,
+        "steps": step,
+        "superficial_velocity": u,
+        "K": k,
+        # the drag from the IBM force itself, a check on the bookkeeping
+        "K_from_ibm_force": drag / (6.0 * math.pi * nu * case.fluid.density * radius * u),
+        "wall_seconds": time.perf_counter() - wall0,
+    }
+
+
+def check_zick_homsy(case, out_dir: Path, threads: int) -> list:
+    from saltation_cli.verify.cases import VerifyResult
+
+    rc = load_case(cases_dir() / "verify" / case.case_file)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows, results = [], []
+    for phi, cells in ZICK_HOMSY_CELLS.items():
+        ref = ZICK_HOMSY_K[phi]
+        for n in cells:
+            r = zick_homsy_drag(rc, phi, n, threads)
+            err = abs(r["K"] - ref) / ref
+            r["K_reference"], r["error"] = ref, err
+            rows.append(r)
+            finest = n == cells[-1]
+            tol = 0.03 if finest else 0.10  # acceptance at D/dx = 16; coarser: a sanity bound
+            results.append(
+                VerifyResult(
+                    case.name,
+                    f"K at phi = {phi}, D/dx = {r['d_over_dx']:.2f}",
+                    r["K"],
+                    ref,
+                    err,
+                    tol,
+                    err <= tol,
+                    {k: v for k, v in r.items() if k not in ("K", "K_reference", "error")},
+                )
+            )
+    _write_csv(out_dir / "zick_homsy.csv", rows)
+    return results
+
+
+# ----------------------------------------------------------------------------------------
+# ten Cate et al. (2002): a sphere settling in a closed box
+
+TEN_CATE_TERMINAL = {"ten_cate_e2": 0.060, "ten_cate_e4": 0.128}  # [m/s]
+
+
+def check_ten_cate(case, out_dir: Path, threads: int) -> list:
+    """Run the case through the pipeline, read the sphere's history, compare the largest
+    settling speed with ten Cate's terminal velocity; plot velocity against time."""
+    from saltation_cli.verify.cases import VerifyResult, _run
+
+    rc, run, _model = _run(case, out_dir, threads)
+    data = np.genfromtxt(run.path / "particles.csv", delimiter=",", names=True)
+    t, v = data["time"], data["velocity_y"]
+    speed = float(-v.min())
+    ref = TEN_CATE_TERMINAL[case.name]
+    err = abs(speed - ref) / ref
+    d = rc.case.particles.material.diameter
+    _plot(
+        out_dir / f"{case.name}_velocity.png",
+        t,
+        -v,
+        ref,
+        "t [s]",
+        "settling velocity -v_p [m/s]",
+        f"{case.name}: D/dx = {d / rc.spacing[0]:.1f}",
+    )
+    details = {
+        "d_over_dx": d / rc.spacing[0],
+        "time_of_max_speed": float(t[np.argmin(v)]),
+        "steps": run.manifest["phases"][-1]["steps"],
+        "wall_seconds": run.manifest["phases"][-1]["wall_seconds"],
+        "history": str(run.path / "particles.csv"),
+    }
+    return [
+        VerifyResult(
+            case.name, "terminal velocity [m/s]", speed, ref, err, 0.05, err <= 0.05, details
+        )
+    ]
+
+
+# ----------------------------------------------------------------------------------------
+# Legendre et al. (2005): a sphere bouncing on a wall in viscous fluid
+
+BOUNCE_STOKES = (5.0, 10.0, 30.0, 60.0, 100.0, 200.0)
+
+
+def legendre_ratio(stokes: float) -> float:
+    """e / e_dry = exp(-35 / St) (Legendre, Zenit, Daniel & Guiraud 2005)."""
+    return math.exp(-35.0 / stokes)
+
+
+def bounce(rc: ResolvedCase, stokes: float, threads: int = 1) -> dict:
+    """One bounce: the viscosity set so that the approach speed gives ``stokes``.
+
+    St = (rho_p + rho_f / 2) U D / (9 mu) with U the sphere's initial speed, kept up by a
+    gravity whose buoyant weight balances the steady drag at U (Schiller-Naumann), as for
+    a sphere arriving at its terminal velocity in the experiments. The measured St uses
+    the speed when the gap is half a diameter (the approach speed before the wall's
+    influence); the effective restitution is the largest rebound speed over that speed.
+    """
+    case = rc.case
+    mat = case.particles.material
+    rho_p, rho_f, d = mat.density, case.fluid.density, mat.diameter
+    u0 = math.hypot(*case.particles.source.spheres[0].velocity)
+    mu = (rho_p + 0.5 * rho_f) * u0 * d / (9.0 * stokes)
+    nu = mu / rho_f
+    fluid = case.fluid.model_copy(update={"kinematic_viscosity": nu})
+    # a steady approach as in the experiments: the buoyant weight balances the drag at u0
+    # (Schiller-Naumann), so the sphere keeps its speed up to the wall's influence
+    re = u0 * d / nu
+    drag = 3.0 * math.pi * mu * d * u0 * (1.0 + 0.15 * re**0.687)
+    g = drag / ((rho_p - rho_f) * math.pi * d**3 / 6.0)
+    gravity = case.gravity.model_copy(update={"acceleration": (0.0, -g, 0.0)})
+    update = {"fluid": fluid, "gravity": gravity}
+    rc_st = dataclasses.replace(rc, case=case.model_copy(update=update))
+    model = ParticleFluidModel.from_case(rc_st, workers=threads)
+    p = model.particles
+    radius = 0.5 * d
+    times, gaps, speeds = [], [], []
+
+    def watch(_n, t, _dt):
+        times.append(t)
+        gaps.append(float(p.position[0, 1]) - radius)
+        speeds.append(float(p.velocity[0, 1]))
+
+    watch(0, 0.0, 0.0)
+    duration = 3.0 * (p.position[0, 1] - radius) / u0 + 0.0
+    numerics = case.numerics
+    advance(model, duration, numerics, [(Trigger(every_steps=1), watch)])
+    gaps_a, v = np.array(gaps), np.array(speeds)
+    approach = int(np.argmax(gaps_a < 0.5 * d)) if np.any(gaps_a < 0.5 * d) else len(v) - 1
+    u_in = float(-v[approach])
+    touched = bool(np.any(gaps_a <= 0.0))
+    after = v[approach:]
+    u_out = float(max(after.max(), 0.0))
+    st_in = (rho_p + 0.5 * rho_f) * u_in * d / (9.0 * mu)
+    return {
+        "stokes_nominal": stokes,
+        "stokes": st_in,
+        "mu": mu,
+        "u_in": u_in,
+        "u_out": u_out,
+        "touched": touched,
+        "e_over_e_dry": u_out / u_in / mat.restitution,
+        "legendre": legendre_ratio(st_in),
+        "time": times,
+        "velocity": speeds,
+        "gap": gaps,
+    }
+
+
+def check_bounce(case, out_dir: Path, threads: int) -> list:
+    from saltation_cli.verify.cases import VerifyResult
+
+    rc = load_case(cases_dir() / "verify" / case.case_file)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows, results = [], []
+    for st in BOUNCE_STOKES:
+        r = bounce(rc, st, threads)
+        rows.append({k: v for k, v in r.items() if k not in ("time", "velocity", "gap")})
+        _plot(
+            out_dir / f"bounce_st{st:g}.png",
+            np.array(r["time"]),
+            np.array(r["velocity"]),
+            None,
+            "t [s]",
+            "v_p [m/s]",
+            f"St = {r['stokes']:.1f}: e/e_dry = {r['e_over_e_dry']:.3f}",
+        )
+        details = {k: v for k, v in rows[-1].items() if k != "e_over_e_dry"}
+        if r["stokes"] < 10.0:  # no rebound below St ~ 10
+            results.append(
+                VerifyResult(
+                    case.name,
+                    f"e/e_dry at St = {r['stokes']:.1f} (no rebound expected)",
+                    r["e_over_e_dry"],
+                    0.0,
+                    r["e_over_e_dry"],
+                    0.1,
+                    r["e_over_e_dry"] <= 0.1,
+                    details,
+                )
+            )
+        elif r["stokes"] >= 30.0:
+            err = abs(r["e_over_e_dry"] - r["legendre"])
+            results.append(
+                VerifyResult(
+                    case.name,
+                    f"e/e_dry at St = {r['stokes']:.1f}",
+                    r["e_over_e_dry"],
+                    r["legendre"],
+                    err,
+                    0.1,
+                    err <= 0.1,
+                    details,
+                )
+            )
+    _write_csv(out_dir / "bounce.csv", rows)
+    return results
+
+
+# ----------------------------------------------------------------------------------------
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    keys = list(rows[0])
+    lines = [",".join(keys)] + [",".join(f"{r[k]}" for k in keys) for r in rows]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def _plot(path: Path, x, y, reference, xlabel: str, ylabel: str, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(x, y, lw=1.5, label="saltate")
+    if reference is not None:
+        ax.axhline(reference, color="k", ls="--", lw=1, label="reference")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend()
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)

@@ -1,0 +1,144 @@
+"""Four-way coupling (particles/coupling.py): momentum conservation of a free sphere in a
+periodic box, and the force balance of a fixed bed in steady laminar flow."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from saltation_cli.config.particles import Material
+from saltation_cli.fluid.navier_stokes import FluidSolver, bulk_velocity
+from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC, StaggeredGrid
+from saltation_cli.kernels.coupling import inner_integrals, inner_integrals_ref
+from saltation_cli.particles.coupling import ImmersedSpheres
+from saltation_cli.particles.dem import DEM
+from saltation_cli.state import FlowState, ParticleState
+
+RHO_F = 1000.0
+
+
+def total_momentum(grid, state, particles, coupling):
+    """rho_f sum u dV - rho_f J + sum m u_p: the coupling's conserved momentum [kg m/s]."""
+    dv = float(np.prod(grid.spacing))
+    fluid = RHO_F * dv * state.vel[:, 1:-1, 1:-1, 1:-1].sum(axis=(1, 2, 3))
+    inner = coupling.inner_momentum.sum(axis=0)
+    mob = ~particles.fixed
+    solid = (particles.mass[mob, None] * particles.velocity[mob]).sum(axis=0)
+    return fluid - inner + solid
+
+
+@pytest.mark.parametrize("scheme", ["ab2", "rk3"])
+def test_free_sphere_conserves_total_momentum(scheme):
+    n, length = 20, 1.0e-2
+    grid = StaggeredGrid((n, n, n), (length,) * 3, (PERIODIC,) * 6)
+    nu = 1.0e-5
+    solver = FluidSolver(grid, nu, scheme=scheme)
+    state = FlowState.zeros(grid)
+    rng = np.random.default_rng(3)
+    state.vel[...] = 0.02 * rng.standard_normal(state.vel.shape)
+    state.vel[0] += 0.05  # a mean flow, so the total is not near zero
+    solver.project(state.vel, 1.0)
+    diameter = 6.0 * length / n
+    particles = ParticleState.from_arrays(
+        [[0.43 * length, 0.51 * length, 0.58 * length]],
+        diameter,
+        2500.0,
+        velocity=[[0.03, -0.02, 0.01]],
+        omega=[[5.0, -3.0, 2.0]],
+    )
+    mat = Material(density=2500.0, diameter=diameter)
+    dem = DEM(grid.lengths, grid.faces, mat, impact_speed=0.1)
+    coupling = ImmersedSpheres(grid, particles, dem, rho_f=RHO_F)
+    solver.immersed = coupling
+    coupling.start(state.vel)
+    q0 = total_momentum(grid, state, particles, coupling)
+    dt = 0.2 * grid.spacing[0] / 0.12
+    for _ in range(25):
+        solver.step(state, dt)
+        coupling.after_fluid_step(state.vel, dt)
+    q1 = total_momentum(grid, state, particles, coupling)
+    # the sphere exchanged momentum with the fluid (the test is not trivially true) ...
+    assert np.abs(particles.velocity[0] - [0.03, -0.02, 0.01]).max() > 1e-3
+    # ... and the total stayed put to round-off
+    assert np.abs(q1 - q0).max() / np.linalg.norm(q0) < 1e-10
+
+
+def test_inner_integrals_match_the_reference_twin_and_the_sphere_volume():
+    n = 16
+    grid = StaggeredGrid((n, n, n), (1.0, 1.0, 1.0), (PERIODIC,) * 6)
+    vel = grid.new_velocity()
+    rng = np.random.default_rng(0)
+    vel[...] = rng.standard_normal(vel.shape)
+    centres = np.array([[0.05, 0.5, 0.93], [0.5, 0.47, 0.5]])  # one across two seams
+    radii = np.array([0.25, 0.3])
+    h = np.asarray(grid.spacing)
+    spheres = np.array([0, 1], dtype=np.int64)
+    lin, ang = np.zeros((2, 3)), np.zeros((2, 3))
+    inner_integrals(vel, spheres, centres, radii, h, np.array([True] * 3), lin, ang)
+    lin_ref, ang_ref = inner_integrals_ref(vel, spheres, centres, radii, h, [True] * 3)
+    np.testing.assert_allclose(lin, lin_ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ang, ang_ref, rtol=1e-12, atol=1e-12)
+
+
+def test_inner_volume_converges_at_second_order():
+    """A uniform field integrates to the sphere volume; the corner level set errs by O(dx^2)
+    (measured -2.13 %, -0.51 %, -0.13 % at D/dx = 8, 16, 32)."""
+    errors = []
+    for n in (16, 32, 64):
+        vel = np.ones((3, n + 2, n + 2, n + 2))
+        lin, ang = np.zeros((1, 3)), np.zeros((1, 3))
+        inner_integrals(
+            vel,
+            np.array([0]),
+            np.array([[0.513, 0.47, 0.55]]),
+            np.array([0.25]),
+            np.full(3, 1.0 / n),
+            np.array([True] * 3),
+            lin,
+            ang,
+        )
+        errors.append(abs(lin[0] / (4.0 / 3.0 * math.pi * 0.25**3) - 1.0).max())
+    assert errors[1] < 0.006  # D/dx = 16
+    order = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(order > 1.9)
+
+
+@pytest.mark.parametrize("scheme", ["ab2", "rk3"])
+def test_fixed_bed_force_balance_in_steady_laminar_flow(scheme):
+    """Body force on the box = drag on the spheres + shear on the bed wall (steady state)."""
+    cells, lengths = (18, 12, 18), (1.5e-3, 1.0e-3, 1.5e-3)
+    grid = StaggeredGrid(
+        cells, lengths, (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC)
+    )
+    nu, f = 1.0e-4, 0.5
+    solver = FluidSolver(grid, nu, body_force=(f, 0.0, 0.0), scheme=scheme)
+    state = FlowState.zeros(grid)
+    d = 0.5e-3  # 6 cells
+    centres = [[0.4e-3, 0.25e-3, 0.5e-3], [0.9e-3, 0.25e-3, 0.5e-3], [1.2e-3, 0.3e-3, 1.2e-3]]
+    particles = ParticleState.from_arrays(centres, d, 2650.0, fixed=[True] * 3)
+    # start from the sphere-free half-Poiseuille profile: only the spheres' effect relaxes
+    y = grid.centres(1)[1:-1]
+    state.vel[0, 1:-1, 1:-1, 1:-1] = (f * y * (2 * lengths[1] - y) / (2 * nu))[None, :, None]
+    coupling = ImmersedSpheres(grid, particles, None, rho_f=RHO_F, retraction=0.3)
+    solver.immersed = coupling
+    coupling.start(state.vel)
+    dt = 0.4 / (2 * nu * 3 / grid.spacing[0] ** 2)  # AB2 diffusion needs < 0.5
+    previous = 0.0
+    for step in range(1, 20001):
+        solver.step(state, dt)
+        coupling.after_fluid_step(state.vel, dt)
+        if step % 100 == 0:
+            ub = bulk_velocity(grid, state.vel)
+            if abs(ub - previous) < 1e-5 * abs(ub):
+                break
+            previous = ub
+    assert step < 20000, "no steady state"
+    dx, dy, dz = grid.spacing
+    body = RHO_F * f * np.prod(lengths)
+    drag = particles.hydro_force[:, 0].sum()
+    u_first = state.vel[0, 1:-1, 1, 1:-1]  # the u faces half a cell above the wall
+    wall = RHO_F * nu * (2.0 * u_first / dy).sum() * dx * dz
+    assert drag > 0.1 * body  # the spheres carry a real share of the load
+    assert abs(body - drag - wall) / body < 0.01
