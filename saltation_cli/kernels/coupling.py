@@ -70,14 +70,23 @@ def inner_integrals(vel, spheres, centres, radii, h, periodic, linear, angular):
     """linear[q] = sum alpha u dV, angular[q] = sum alpha r x u dV over sphere spheres[q].
 
     ``alpha`` is the solid fraction of each face's control volume (:func:`_cv_fraction`),
-    ``r`` the face position minus the centre (not wrapped), ``dV = hx hy hz``.
+    ``r`` the face position minus the centre (not wrapped), ``dV = hx hy hz``. The 0/1
+    cases are found by squared distances and the rows of the bounding box are cut to the
+    sphere's reach (equal to evaluating every face of the box, to rounding at the 0/1
+    thresholds).
     """
     n = (vel.shape[1] - 2, vel.shape[2] - 2, vel.shape[3] - 2)
     dvol = h[0] * h[1] * h[2]
+    half_diag = 0.5 * math.sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2])
     for q in prange(spheres.shape[0]):
         p = spheres[q]
         cx, cy, cz = centres[p, 0], centres[p, 1], centres[p, 2]
         r = radii[p]
+        # control volumes with centre distance d >= r + half_diag are outside (alpha = 0),
+        # those with d <= r - half_diag inside (alpha = 1): distance tests on squares, the
+        # level set only in the shell between, and each y-z row only over its k-range
+        ro2 = (r + half_diag) * (r + half_diag)
+        ri2 = (r - half_diag) * (r - half_diag) if r > half_diag else -1.0
         lx = ly = lz = 0.0
         ax = ay = az = 0.0
         for c in range(3):
@@ -100,14 +109,28 @@ def inner_integrals(vel, spheres, centres, radii, h, periodic, linear, angular):
                     if jj < 0:
                         continue
                     y = (j - s1) * h[1]
-                    for k in range(lo2, hi2 + 1):
+                    rho2 = (x - cx) * (x - cx) + (y - cy) * (y - cy)
+                    if rho2 >= ro2:  # the row misses the sphere's reach
+                        continue
+                    # only the k whose control volumes can reach the sphere (and a spare
+                    # one at each end: the distance test below decides)
+                    zr = math.sqrt(ro2 - rho2)
+                    k0 = max(lo2, math.floor((cz - zr) / h[2] + s2))
+                    k1 = min(hi2, math.floor((cz + zr) / h[2] + s2) + 1)
+                    for k in range(k0, k1 + 1):
                         kk = _unknown(k, n[2], periodic[2])
                         if kk < 0:
                             continue
                         z = (k - s2) * h[2]
-                        alpha = _cv_fraction(x, y, z, h[0], h[1], h[2], cx, cy, cz, r)
-                        if alpha == 0.0:
+                        d2 = rho2 + (z - cz) * (z - cz)
+                        if d2 >= ro2:  # outside (alpha = 0)
                             continue
+                        if d2 <= ri2:  # inside: the corner level set would give 1
+                            alpha = 1.0
+                        else:
+                            alpha = _cv_fraction(x, y, z, h[0], h[1], h[2], cx, cy, cz, r)
+                            if alpha == 0.0:
+                                continue
                         u = alpha * vel[c, ii, jj, kk] * dvol
                         rx, ry, rz = x - cx, y - cy, z - cz
                         if c == 0:

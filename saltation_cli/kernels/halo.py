@@ -44,16 +44,19 @@ def fill_scalar_halo(field: np.ndarray, faces: tuple[int, ...], wall_sign: tuple
 _TANGENTIAL_SIGN = WALL_ZERO_SIGNS  # no-slip: -interior, free-slip: +interior
 
 
-def fill_velocity_halo(vel: np.ndarray, faces: tuple[int, ...]) -> None:
+def fill_velocity_halo(
+    vel: np.ndarray, faces: tuple[int, ...], axes: tuple[int, ...] = (0, 1, 2)
+) -> None:
     """Fill the ghosts of the staggered velocity ``vel`` (3, nx+2, ny+2, nz+2) in place.
 
     Periodic axis: copies (face n is face 0). Wall, normal component: zero on the wall faces
     0 and n, ghost n+1 = -(face n-1). Wall, tangential components: mirrored ghosts, -interior
     (no-slip: zero at the wall) or +interior (free-slip: zero normal gradient).
     Axes are filled in order x, y, z over the whole extent of the others, so edge and corner
-    ghosts are consistent.
+    ghosts are consistent. ``axes`` limits the fill to some axes (the immersed-boundary
+    sweeps refresh only the wall axes: their kernels wrap periodic indices themselves).
     """
-    for axis in range(3):
+    for axis in axes:
         low, high = faces[2 * axis], faces[2 * axis + 1]
         for c in range(3):
             f = vel[c]

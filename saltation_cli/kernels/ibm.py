@@ -389,3 +389,285 @@ def spread_face_ref(values, weights, component, markers, h, kernel_id, periodic,
         ]
         out += (values[p] * weights[p] / vol) * np.einsum("i,j,k->ijk", w[0], w[1], w[2])
     return out
+
+
+# ----------------------------------------------------------------------------------------
+# precomputed stencils and the fused three-component kernels of the direct forcing
+#
+# A marker's stencil along axis a depends only on its coordinate and the staggering s_a;
+# component c uses the face staggering (s = 0) along a == c and the centre one (s = 1/2)
+# along the others, so six 1-D stencils per marker serve all three components. They are
+# built with :func:`_axis_stencil` (the routine of the single-component maps, hence the same
+# indices and weights) into ``idx`` (M, 6, W) uint32, ``wts`` (M, 6, W) and ``cnt`` (M, 6)
+# int64, row ``2 a + t`` for axis a and staggering t (0 face, 1 centre), W the kernel's
+# point count (:func:`stencil_width`). The fused kernels read them instead of recomputing
+# the weights in every map. The spreading keeps the x-slab colouring of
+# :func:`spread_face`, with one slab per marker for all three components: the base cell of
+# the centre staggering (:func:`marker_cell`); the face stencil along x sits half a cell
+# lower and stays within [k - R, k + R] of it too (R of :func:`slab_reach` has a cell of
+# slack), so the colouring stays race-free. ``order``/``start`` (the stable counting sort
+# of the markers by slab) are built with the stencils (:func:`stencil_slabs`).
+
+
+@njit(cache=True)
+def stencil_width(kernel_id):
+    """Points per axis kept in the precomputed stencils (3 roma3, 4 peskin4, else _MAXW)."""
+    if kernel_id == KERNEL_ROMA3:
+        return 3
+    if kernel_id == KERNEL_PESKIN4:
+        return 4
+    return _MAXW
+
+
+@njit(cache=True, error_model="numpy")
+def _fill_axis(p, a, x, inv_h_a, kernel_id, periodic_a, length_a, n_stored, idx, wts, cnt, ii, ww):
+    """Rows 2 a (face) and 2 a + 1 (centre) of marker p from its coordinate x along axis a:
+    the indices and weights of :func:`_axis_stencil`; roma3 has an inline path (one wrap
+    for both staggerings, no scratch copies), near a wall or for other kernels the routine
+    itself is called."""
+    width = idx.shape[2]
+    if periodic_a:
+        x = x - length_a * math.floor(x / length_a)
+    for s in range(2):
+        row = 2 * a + s
+        q = x * inv_h_a + 0.5 * s
+        # inside, the stencil i0 - 1 .. i0 + 1 needs neither wrap nor clipping
+        fast = kernel_id == KERNEL_ROMA3 and q > 2.0 and q < n_stored - 3.0
+        if fast:
+            i0 = math.floor(q + 0.5)
+            r = i0 - q
+            root = math.sqrt(max(0.0, 1.0 - 3.0 * r * r))
+            ww[0] = (2.0 + 3.0 * r - root) * (1.0 / 6.0)
+            ww[1] = (1.0 + root) * (1.0 / 3.0)
+            ww[2] = (2.0 - 3.0 * r - root) * (1.0 / 6.0)
+            m = i0 - 1
+            c = 0
+            for j in range(3):
+                w = ww[j]
+                if w != 0.0:
+                    idx[p, row, c] = m
+                    wts[p, row, c] = w
+                    c += 1
+                m += 1
+        else:
+            # x is wrapped already: the wrap in _axis_stencil leaves it unchanged
+            c = min(_axis_stencil(x, 0.5 * s, inv_h_a, kernel_id, periodic_a, length_a,
+                                  n_stored, ii, ww), width)  # fmt: skip
+            for j in range(c):
+                idx[p, row, j] = ii[j]
+                wts[p, row, j] = ww[j]
+        cnt[p, row] = c
+        for j in range(c, width):
+            idx[p, row, j] = 0
+            wts[p, row, j] = 0.0
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def build_stencils(markers, inv_h, kernel_id, periodic, lengths, shape, idx, wts, cnt, j0):
+    """Fill the stencils of the markers j0..M-1 (rows ``2 a + t``, see above).
+
+    ``shape`` (3,) int64: the stored sizes (n + 2) of the velocity components."""
+    nm = markers.shape[0]
+    nchunk = (nm - j0 + _CHUNK - 1) // _CHUNK
+    for t in prange(nchunk):
+        ii = np.empty(_MAXW, np.uint64)
+        ww = np.empty(_MAXW)
+        p0 = j0 + t * _CHUNK
+        p1 = min(nm, p0 + _CHUNK)
+        for p in range(p0, p1):
+            for a in range(3):
+                _fill_axis(
+                    p, a, markers[p, a], inv_h[a], kernel_id, periodic[a], lengths[a],
+                    shape[a], idx, wts, cnt, ii, ww,
+                )  # fmt: skip
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def refresh_markers(
+    centres, velocity, omega, owner, offsets, j0, inv_h, kernel_id, periodic, lengths,
+    shape, positions, target, idx, wts, cnt,
+):  # fmt: skip
+    """Markers j0..M-1 of rigid spheres: positions ``x_p + r_l`` (wrapped into [0, L) on
+    periodic axes), target velocities ``u_p + omega_p x r_l`` and their stencils."""
+    nm = positions.shape[0]
+    nchunk = (nm - j0 + _CHUNK - 1) // _CHUNK
+    for t in prange(nchunk):
+        ii = np.empty(_MAXW, np.uint64)
+        ww = np.empty(_MAXW)
+        p0 = j0 + t * _CHUNK
+        p1 = min(nm, p0 + _CHUNK)
+        for p in range(p0, p1):
+            o = owner[p]
+            rx, ry, rz = offsets[p, 0], offsets[p, 1], offsets[p, 2]
+            wx, wy, wz = omega[o, 0], omega[o, 1], omega[o, 2]
+            target[p, 0] = velocity[o, 0] + (wy * rz - wz * ry)
+            target[p, 1] = velocity[o, 1] + (wz * rx - wx * rz)
+            target[p, 2] = velocity[o, 2] + (wx * ry - wy * rx)
+            for a in range(3):
+                x = centres[o, a] + offsets[p, a]
+                if periodic[a]:
+                    x = x - lengths[a] * math.floor(x / lengths[a])
+                    if x >= lengths[a]:  # rounding up to L
+                        x = 0.0
+                positions[p, a] = x
+                _fill_axis(
+                    p, a, x, inv_h[a], kernel_id, periodic[a], lengths[a], shape[a], idx,
+                    wts, cnt, ii, ww,
+                )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def stencil_slabs(markers, inv_h, kernel_id, periodic, lengths, n_stored_x, order, start):
+    """Stable counting sort of the markers by x base cell (:func:`marker_cell`, centre
+    staggering), hence by x-slab of the fused spreading; returns nslab.
+
+    ``order`` (M,) receives the markers slab by slab (the processing order of the fused
+    kernels: neighbours in x follow each other), ``start`` (at least nslab + 1) the slab
+    offsets; nslab < 2 means: spread serially in the marker order (``order`` is then
+    the identity)."""
+    nm = markers.shape[0]
+    nslab, span = slab_layout(n_stored_x, periodic[0], kernel_id)
+    if nslab < 2:
+        for p in range(nm):
+            order[p] = p
+        start[0] = 0
+        start[1] = nm
+        return 1
+    # sorted by base cell (finer than the slabs: the markers of a slab in x order, for the
+    # cache), stable
+    cell = np.empty(nm, np.int64)
+    count = np.zeros(span + 1, np.int64)
+    for p in range(nm):
+        k = marker_cell(markers[p, 0], 0.5, inv_h[0], periodic[0], lengths[0], span)
+        cell[p] = k
+        count[k + 1] += 1
+    for k in range(span):
+        count[k + 1] += count[k]
+    for s in range(nslab + 1):
+        start[s] = nm
+    for k in range(span - 1, -1, -1):  # the first cell of each slab gives its start
+        start[(k * nslab) // span] = count[k]
+    for p in range(nm):
+        k = cell[p]
+        order[count[k]] = p
+        count[k] += 1
+    return nslab
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max):
+    """All three components at every marker in one pass, and the direct-forcing update.
+
+    ``U_c`` as :func:`interpolate_face` (the same sums in the same order), then the slip
+    ``V - U`` and the marker force ``force[l, c] = (target[l, c] - U_c) * inv_dt``;
+    ``chunk_max`` (ceil(M / _CHUNK),) receives the max Euclidean slip of each chunk of
+    markers (the caller takes the max: independent of the thread count). Markers sorted
+    by cell (as :class:`~saltation_cli.particles.coupling.ImmersedSpheres` keeps them) make
+    it several times faster (cache)."""
+    nm = target.shape[0]
+    for t in prange((nm + _CHUNK - 1) // _CHUNK):
+        j0 = t * _CHUNK
+        j1 = min(nm, j0 + _CHUNK)
+        smax = 0.0
+        for p in range(j0, j1):
+            ss = 0.0
+            for c in range(3):
+                rx = 0 if c == 0 else 1
+                ry = 2 if c == 1 else 3
+                rz = 4 if c == 2 else 5
+                nx = cnt[p, rx]
+                ny = cnt[p, ry]
+                nz = cnt[p, rz]
+                acc = 0.0
+                for a in range(nx):
+                    i = idx[p, rx, a]
+                    wa = wts[p, rx, a]
+                    for b in range(ny):
+                        j = idx[p, ry, b]
+                        wab = wa * wts[p, ry, b]
+                        for q in range(nz):
+                            acc += wab * wts[p, rz, q] * vel[c, i, j, idx[p, rz, q]]
+                d = target[p, c] - acc
+                force[p, c] = d * inv_dt
+                ss += d * d
+            ss = math.sqrt(ss)
+            if not (ss <= smax):  # nan propagates
+                smax = ss
+        chunk_max[t] = smax
+
+
+@njit(cache=True, error_model="numpy")
+def _spread_stencil_run(
+    force, weights, dt, idx, wts, cnt, inv_vol, vel, force_out, with_out, total, order, j0, j1
+):
+    """Spread the markers order[j0..j1-1] of all three components, one after the other;
+    ``total`` += force (the markers' sums over the sweeps)."""
+    for j in range(j0, j1):
+        p = order[j]
+        for c in range(3):
+            rx = 0 if c == 0 else 1
+            ry = 2 if c == 1 else 3
+            rz = 4 if c == 2 else 5
+            nx = cnt[p, rx]
+            ny = cnt[p, ry]
+            nz = cnt[p, rz]
+            fc = force[p, c]
+            total[p, c] += fc
+            fv = (fc * dt) * weights[p] * inv_vol  # u_c += dt f_c
+            fo = fc * weights[p] * inv_vol
+            for a in range(nx):
+                i = idx[p, rx, a]
+                wa = wts[p, rx, a]
+                for b in range(ny):
+                    jj = idx[p, ry, b]
+                    wb = wts[p, ry, b]
+                    fab = fv * wa * wb
+                    for q in range(nz):
+                        vel[c, i, jj, idx[p, rz, q]] += fab * wts[p, rz, q]
+                    if with_out:
+                        gab = fo * wa * wb
+                        for q in range(nz):
+                            force_out[c, i, jj, idx[p, rz, q]] += gab * wts[p, rz, q]
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def spread_stencils(
+    force, weights, dt, idx, wts, cnt, inv_h, vel, force_out, with_out, total, order, start,
+    nslab,
+):  # fmt: skip
+    """vel[c] += dt f_c, f_c[i] = sum_l force[l, c] weights[l] delta_h(x_i - X_l), for the
+    three components in one pass; also ``force_out[c] += f_c`` when ``with_out`` and
+    ``total += force``. Slab-coloured as :func:`spread_face` (``order``, ``start``, ``nslab``
+    of :func:`stencil_slabs`; nslab < 2: serial), so bit-for-bit independent of the thread
+    count; per component it equals :func:`spread_face` of ``force[:, c] * dt`` to rounding.
+    """
+    inv_vol = inv_h[0] * inv_h[1] * inv_h[2]
+    if nslab < 2:
+        _spread_stencil_run(
+            force, weights, dt, idx, wts, cnt, inv_vol, vel, force_out, with_out, total,
+            order, 0, order.shape[0],
+        )  # fmt: skip
+        return
+    part = np.empty(nslab, np.int64)
+    for colour in range(2):
+        # the parts of spread_face: equal shares of the colour's markers per thread run
+        ncs = (nslab - colour + 1) // 2
+        tot = 0
+        for t in range(ncs):
+            tot += start[colour + 2 * t + 1] - start[colour + 2 * t]
+        if tot == 0:
+            continue
+        before = 0
+        for t in range(ncs):
+            s = colour + 2 * t
+            n = start[s + 1] - start[s]
+            part[s] = min(((2 * before + n) * ncs) // (2 * tot), ncs - 1)
+            before += n
+        for w in prange(ncs):
+            for t in range(ncs):
+                s = colour + 2 * t
+                if part[s] == w and start[s + 1] > start[s]:
+                    _spread_stencil_run(
+                        force, weights, dt, idx, wts, cnt, inv_vol, vel, force_out, with_out,
+                        total, order, start[s], start[s + 1],
+                    )  # fmt: skip

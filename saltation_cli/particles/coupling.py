@@ -48,7 +48,8 @@ import numpy as np
 from saltation_cli.grid import StaggeredGrid
 from saltation_cli.kernels.coupling import inner_integrals, marker_loads
 from saltation_cli.kernels.delta import KERNELS
-from saltation_cli.particles.ibm import MarkerSet, _wrap, direct_forcing
+from saltation_cli.kernels.ibm import refresh_markers
+from saltation_cli.particles.ibm import MarkerSet, MarkerStencils, _wrap, direct_forcing
 from saltation_cli.particles.markers import buried_mask
 from saltation_cli.state import ParticleState
 
@@ -59,6 +60,15 @@ def _concat(sets: list[MarkerSet]) -> MarkerSet:
         np.concatenate([s.weights for s in sets]),
         np.concatenate([s.owner for s in sets]),
         np.concatenate([s.offsets for s in sets]),
+    )
+
+
+def _take(ms: MarkerSet, order: np.ndarray) -> MarkerSet:
+    return MarkerSet(
+        np.ascontiguousarray(ms.positions[order]),
+        ms.weights[order].copy(),
+        ms.owner[order].copy(),
+        np.ascontiguousarray(ms.offsets[order]),
     )
 
 
@@ -143,6 +153,10 @@ class ImmersedSpheres:
                 )
                 ms = ms.select(~buried)
             ms.owner = idx[ms.owner].astype(np.int64)
+            # sorted by cell (x, then y, then z) for the cache of the forcing kernels; the
+            # mobile markers keep this order as they move (their spheres move little)
+            cell = np.floor(ms.positions / h).astype(np.int64)
+            ms = _take(ms, np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0])))
             sets.append(ms)
         self.n_fixed_markers = len(sets[0])
         self.markers = _concat(sets)
@@ -153,20 +167,32 @@ class ImmersedSpheres:
         self._inner_ang = np.zeros((n_mob, 3))
         self.max_slip = 0.0
         self.sweeps_done = 0
+        self._stencils = None
         self._refresh_markers()
+        # the stencils of all markers; those of the fixed spheres (first) never change
+        self._stencils = MarkerStencils(grid, self.markers.positions, self.kernel_id)
 
     # -- marker bookkeeping --------------------------------------------------------------
     def _refresh_markers(self) -> None:
-        """Positions and rigid-body velocities of the mobile spheres' markers."""
+        """Positions, rigid-body velocities and stencils of the mobile spheres' markers."""
         nf = self.n_fixed_markers
         if nf == len(self.markers):
             return
         ms = self.markers
-        owner = ms.owner[nf:]
         p = self.particles
-        ms.positions[nf:] = p.position[owner] + ms.offsets[nf:]
-        _wrap(ms.positions[nf:], self.lengths, self.periodic)
-        self._target[nf:] = p.velocity[owner] + np.cross(p.omega[owner], ms.offsets[nf:])
+        st = self._stencils
+        if st is None:  # in __init__, before the stencils exist
+            owner = ms.owner[nf:]
+            ms.positions[nf:] = p.position[owner] + ms.offsets[nf:]
+            _wrap(ms.positions[nf:], self.lengths, self.periodic)
+            self._target[nf:] = p.velocity[owner] + np.cross(p.omega[owner], ms.offsets[nf:])
+            return
+        refresh_markers(
+            p.position, p.velocity, p.omega, ms.owner, ms.offsets, nf, st.inv_h,
+            self.kernel_id, st.periodic, st.lengths, st._shape, ms.positions, self._target,
+            st.idx, st.wts, st.cnt,
+        )  # fmt: skip
+        st.update(ms.positions, len(ms))  # the slab sort only
 
     def _inner(self, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         lin = np.zeros((len(self.mobile_idx), 3))
@@ -208,10 +234,13 @@ class ImmersedSpheres:
             self.kernel_id,
             None,
             self.tolerance,
+            stencils=self._stencils,
+            measure_last=False,
+            full_halo=False,  # the projection needs no periodic ghosts; the next rhs fills
         )
         self._impulse += dt * res.marker_force
-        self.max_slip = res.max_slip
-        self.sweeps_done = len(res.history) - 1
+        self.max_slip = res.max_slip  # the slip before the last sweep (measure_last=False)
+        self.sweeps_done = res.sweeps_done
 
     def after_fluid_step(self, vel: np.ndarray, dt: float) -> int:
         """Hydrodynamic loads of the step just taken, then the particles' motion over ``dt``.

@@ -20,7 +20,14 @@ from typing import NamedTuple
 import numpy as np
 
 from saltation_cli.kernels.halo import fill_velocity_halo
-from saltation_cli.kernels.ibm import interpolate_face, spread_face
+from saltation_cli.kernels.ibm import (
+    _CHUNK,
+    build_stencils,
+    interpolate_slip,
+    spread_stencils,
+    stencil_slabs,
+    stencil_width,
+)
 from saltation_cli.particles.markers import sphere_markers
 
 
@@ -125,23 +132,69 @@ class MarkerSet:
         return velocity[self.owner] + np.cross(omega[self.owner], self.offsets)
 
 
+class MarkerStencils:
+    """The interpolation/spreading stencils of a marker set, computed once for many sweeps.
+
+    Six 1-D stencils per marker (face and centre staggering along each axis) serve the three
+    velocity components (see ``saltation_cli/kernels/ibm.py``), with the x-slab sort of the
+    deterministic parallel spreading. Build once per set of positions; markers that move
+    (e.g. those of mobile spheres, stored after the fixed ones) are refreshed with
+    :meth:`update`. :func:`direct_forcing` takes it as ``stencils``.
+
+    Parameters
+    ----------
+    grid : :class:`~saltation_cli.grid.StaggeredGrid`; positions : (M, 3) marker positions;
+    kernel_id : delta kernel id (``saltation_cli.kernels.delta.KERNELS``).
+    """
+
+    def __init__(self, grid, positions: np.ndarray, kernel_id: int) -> None:
+        self.kernel_id = int(kernel_id)
+        self.grid_shape = tuple(int(n) for n in grid.shape)
+        self.inv_h = 1.0 / np.asarray(grid.spacing, dtype=float)
+        self.periodic = np.asarray(grid.periodic, dtype=np.bool_)
+        self.lengths = np.asarray(grid.lengths, dtype=float)
+        self._shape = np.asarray(self.grid_shape, dtype=np.int64)
+        m = len(positions)
+        w = stencil_width(self.kernel_id)
+        self.idx = np.zeros((m, 6, w), np.uint32)
+        self.wts = np.zeros((m, 6, w))
+        self.cnt = np.zeros((m, 6), np.int64)
+        self.order = np.arange(m, dtype=np.int64)
+        self.start = np.zeros(max(2, self.grid_shape[0] + 1), np.int64)
+        self.nslab = 1
+        self.update(positions, 0)
+
+    def __len__(self) -> int:
+        return len(self.cnt)
+
+    def update(self, positions: np.ndarray, first: int = 0) -> None:
+        """Recompute the stencils of the markers ``first:`` from ``positions`` (the full
+        (M, 3) array) and the slab sort of all markers."""
+        pos = np.ascontiguousarray(positions, dtype=float)
+        if pos.shape != (len(self), 3):
+            raise ValueError(f"positions shaped {pos.shape}, expected ({len(self)}, 3)")
+        args = (pos, self.inv_h, self.kernel_id, self.periodic, self.lengths)
+        if first < len(self):
+            build_stencils(*args, self._shape, self.idx, self.wts, self.cnt, int(first))
+        self.nslab = int(stencil_slabs(*args, self._shape[0], self.order, self.start))
+
+
 class ForcingResult(NamedTuple):
     """Outcome of :func:`direct_forcing`.
 
     max_slip : max_l |V_l - U_l| after the last sweep (Euclidean norm over components).
     history : (sweeps done + 1,) max slip before the first sweep (index 0) and after each
-        sweep s (index s); ``history[-1] == max_slip``.
+        sweep s (index s); ``history[-1] == max_slip``. With ``measure_last=False`` the
+        slip after the last sweep is not measured: history then ends with the slip before
+        it (one entry fewer) and max_slip is that value.
     marker_force : (M, 3) the marker forces F_l [m/s^2] summed over the sweeps.
+    sweeps_done : the number of forcing sweeps done.
     """
 
     max_slip: float
     history: np.ndarray
     marker_force: np.ndarray
-
-
-def _interpolate_all(vel, pos, inv_h, h, kernel_id, per, lengths, out):
-    for c in range(3):
-        interpolate_face(vel[c], c, pos, inv_h, h, kernel_id, per, lengths, out[:, c])
+    sweeps_done: int = 0
 
 
 def direct_forcing(
@@ -154,6 +207,10 @@ def direct_forcing(
     kernel_id: int,
     force_out: np.ndarray | None = None,
     tolerance: float = 0.0,
+    *,
+    stencils: MarkerStencils | None = None,
+    measure_last: bool = True,
+    full_halo: bool = True,
 ) -> ForcingResult:
     r"""Iterative (multi-)direct forcing of the velocity at the markers, in place.
 
@@ -169,13 +226,14 @@ def direct_forcing(
         u_c &\leftarrow u_c + \Delta t\, f_c, \qquad
         f^{\mathrm{tot}}_c \leftarrow f^{\mathrm{tot}}_c + f_c,
 
-    with the ghost layers refilled after every sweep. Neighbouring markers share grid
+    with the wall ghosts refilled after every sweep. Neighbouring markers share grid
     points, so one sweep leaves a slip; the sweeps reduce it towards zero.
 
     Parameters
     ----------
     vel : (3, nx+2, ny+2, nz+2) staggered velocity with ghosts (the predictor); updated in
-        place, ghosts refilled on return.
+        place, all ghosts refilled on return unless ``full_halo`` is False (then only the
+        wall ghosts are: enough for the projection, which wraps periodic axes itself).
     grid : :class:`~saltation_cli.grid.StaggeredGrid`.
     markers : the markers (positions, weights dV_l).
     marker_velocity : (M, 3) the desired velocities V_l (e.g. ``markers.rigid_velocity``).
@@ -189,6 +247,12 @@ def direct_forcing(
         fill then overrides in ``vel``: keep markers a kernel half-width from walls).
     tolerance : stop before a sweep once the max slip is at or below this [m/s] (0: always
         do ``sweeps`` sweeps).
+    stencils : the markers' :class:`MarkerStencils` (for these positions, this grid and
+        kernel); None builds them for this call.
+    measure_last : False skips the interpolation after the last sweep that only measures
+        the remaining slip: ``max_slip`` is then the slip before the last sweep (which the
+        sweeps normally reduce, so in practice an upper bound) and ``history`` has no entry
+        after the last sweep. The forcing itself is the same.
 
     Returns
     -------
@@ -209,39 +273,52 @@ def direct_forcing(
         raise ValueError("vel and force_out must be shaped (3, *grid.shape)")
     if dt <= 0.0 or sweeps < 0:
         raise ValueError("need dt > 0 and sweeps >= 0")
-    h = np.asarray(grid.spacing, dtype=float)
-    inv_h = 1.0 / h
-    per = np.asarray(grid.periodic, dtype=np.bool_)
-    lengths = np.asarray(grid.lengths, dtype=float)
     pos = np.ascontiguousarray(markers.positions, dtype=float)
     dv = np.ascontiguousarray(markers.weights, dtype=float)
-    target = np.asarray(marker_velocity, dtype=float).reshape(len(dv), 3)
-
     m = len(dv)
-    u_l = np.empty((m, 3))
-    f_l = np.empty(m)
+    target = np.ascontiguousarray(marker_velocity, dtype=float).reshape(m, 3)
+    if stencils is None:
+        stencils = MarkerStencils(grid, pos, kernel_id)
+    elif (
+        len(stencils) != m
+        or stencils.kernel_id != kernel_id
+        or stencils.grid_shape != tuple(grid.shape)
+    ):
+        raise ValueError("stencils built for another marker set, grid or kernel")
+    st = stencils
+    f_l = np.empty((m, 3))
     marker_force = np.zeros((m, 3))
+    chunk_max = np.zeros(max(1, -(-m // _CHUNK)))
     history = np.empty(sweeps + 1)
+    with_out = force_out is not None
+    out = force_out if with_out else np.zeros((3, 1, 1, 1))
+    inv_dt = 1.0 / dt
 
-    fill_velocity_halo(vel, grid.faces)
+    # the kernels wrap periodic indices themselves: only wall ghosts (and the zero wall
+    # faces the spreading may write into) need refreshing between sweeps
+    walls = tuple(a for a in range(3) if not grid.periodic[a])
+    fill_velocity_halo(vel, grid.faces, walls)
+    done = 0
+    n = 0  # entries of history
     for s in range(sweeps + 1):
-        # the components are separate arrays, so interpolating all three first equals the
-        # per-component interpolate/force order of a sweep
-        _interpolate_all(vel, pos, inv_h, h, kernel_id, per, lengths, u_l)
-        slip = target - u_l
-        history[s] = float(np.sqrt((slip * slip).sum(axis=1)).max()) if m else 0.0
+        if s == sweeps and not measure_last and s > 0:
+            break
+        # all three components at once (separate arrays: the same as one after the other)
+        interpolate_slip(vel, st.idx, st.wts, st.cnt, target, inv_dt, f_l, chunk_max)
+        history[s] = float(chunk_max.max()) if m else 0.0
+        n = s + 1
         if s == sweeps or history[s] <= tolerance:
             break
-        for c in range(3):
-            f_l[:] = slip[:, c] / dt
-            marker_force[:, c] += f_l
-            if force_out is not None:
-                spread_face(f_l, dv, c, pos, inv_h, h, kernel_id, per, lengths, force_out[c])
-            f_l *= dt  # u_c += dt f_c, spread directly (no full-grid pass)
-            spread_face(f_l, dv, c, pos, inv_h, h, kernel_id, per, lengths, vel[c])
+        spread_stencils(
+            f_l, dv, dt, st.idx, st.wts, st.cnt, st.inv_h, vel, out, with_out, marker_force,
+            st.order, st.start, st.nslab,
+        )  # fmt: skip
+        done += 1
+        fill_velocity_halo(vel, grid.faces, walls)
+    if full_halo:
         fill_velocity_halo(vel, grid.faces)
-    history = history[: s + 1]
-    return ForcingResult(float(history[-1]), history, marker_force)
+    history = history[:n]
+    return ForcingResult(float(history[-1]), history, marker_force, done)
 
 
 def hydrodynamic_load(

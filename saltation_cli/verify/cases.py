@@ -189,21 +189,21 @@ VERIFY_CASES: dict[str, VerifyCase] = {
             "Stokes drag of simple-cubic sphere arrays (phi = 0.064, 0.125; D/dx = 8, 12, 16)"
             " against Zick & Homsy (1982)",
             check_zick_homsy,
-            25.0,
+            4.0,
         ),
         VerifyCase(
             "ten_cate_e2",
             "ten_cate_e2.toml",
             "terminal velocity of a sphere settling in a box, ten Cate et al. (2002) E2",
             check_ten_cate,
-            15.0,
+            8.0,
         ),
         VerifyCase(
             "ten_cate_e4",
             "ten_cate_e4.toml",
             "terminal velocity of a sphere settling in a box, ten Cate et al. (2002) E4",
             check_ten_cate,
-            6.0,
+            2.0,
         ),
         VerifyCase(
             "bouncing_sphere",
@@ -211,7 +211,7 @@ VERIFY_CASES: dict[str, VerifyCase] = {
             "restitution of a sphere bouncing on a wall in viscous fluid against"
             " e/e_dry = exp(-35/St) (Legendre et al. 2005)",
             check_bounce,
-            6.0,
+            2.0,
         ),
     )
 }

@@ -199,3 +199,94 @@ def test_slip_tolerance_stops_the_sweeps_early():
     )
     assert len(res.history) == 4 and res.max_slip <= tol < res.history[2]
     np.testing.assert_array_equal(res.history, full.history[:4])
+
+
+def _direct_forcing_by_components(vel, grid, ms, target, dt, sweeps, kid, force_out):
+    """The forcing one component at a time with the single-component kernels (the
+    algorithm before the fused kernels): the reference of the fused direct_forcing."""
+    from saltation_cli.kernels.halo import fill_velocity_halo
+    from saltation_cli.kernels.ibm import interpolate_face, spread_face
+
+    h = np.asarray(grid.spacing, dtype=float)
+    per = np.asarray(grid.periodic, dtype=np.bool_)
+    lengths = np.asarray(grid.lengths, dtype=float)
+    pos = np.ascontiguousarray(ms.positions)
+    u_l = np.empty((len(ms), 3))
+    total = np.zeros((len(ms), 3))
+    history = []
+    fill_velocity_halo(vel, grid.faces)
+    for s in range(sweeps + 1):
+        for c in range(3):
+            interpolate_face(vel[c], c, pos, 1.0 / h, h, kid, per, lengths, u_l[:, c])
+        slip = target - u_l
+        history.append(np.sqrt((slip * slip).sum(axis=1)).max())
+        if s == sweeps:
+            break
+        for c in range(3):
+            f = slip[:, c] / dt
+            total[:, c] += f
+            spread_face(f, ms.weights, c, pos, 1.0 / h, h, kid, per, lengths, force_out[c])
+            spread_face(f * dt, ms.weights, c, pos, 1.0 / h, h, kid, per, lengths, vel[c])
+        fill_velocity_halo(vel, grid.faces)
+    return np.array(history), total
+
+
+@pytest.mark.parametrize("kid", [dl.KERNEL_ROMA3, dl.KERNEL_PESKIN4])
+def test_fused_forcing_equals_the_component_kernels(kid):
+    """direct_forcing (precomputed stencils, fused kernels) against the per-component maps;
+    with given stencils; measure_last=False: the same forcing, one history entry fewer."""
+    from saltation_cli.particles.ibm import MarkerStencils
+
+    grid = StaggeredGrid(
+        (N, N, N), (1.0, 1.0, 1.0), (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
+    )
+    centres = np.array([[0.43, 0.5, 0.02], [0.8, 0.3, 0.6]])  # one across the z seam
+    ms = MarkerSet.from_spheres(
+        centres, [4 * DX, 3 * DX], DX, lengths=grid.lengths, periodic=grid.periodic
+    )
+    rng = np.random.default_rng(4)
+    vel0 = grid.new_velocity()
+    vel0[...] = rng.standard_normal(vel0.shape)
+    target = 0.1 * rng.standard_normal((len(ms), 3))
+    v_ref, fo_ref = vel0.copy(), np.zeros_like(vel0)
+    hist, total = _direct_forcing_by_components(v_ref, grid, ms, target, DT, 3, kid, fo_ref)
+    v, fo = vel0.copy(), np.zeros_like(vel0)
+    res = direct_forcing(v, grid, ms, target, DT, 3, kid, fo)
+    scale = np.abs(v_ref).max()
+    np.testing.assert_allclose(v, v_ref, rtol=1e-12, atol=1e-12 * scale)
+    np.testing.assert_allclose(fo, fo_ref, rtol=1e-12, atol=1e-12 * np.abs(fo_ref).max())
+    np.testing.assert_allclose(
+        res.marker_force, total, rtol=1e-12, atol=1e-12 * np.abs(total).max()
+    )
+    np.testing.assert_allclose(res.history, hist, rtol=1e-12)
+    assert res.sweeps_done == 3
+    st = MarkerStencils(grid, ms.positions, kid)
+    v2 = vel0.copy()
+    res2 = direct_forcing(v2, grid, ms, target, DT, 3, kid, stencils=st, measure_last=False)
+    np.testing.assert_array_equal(v2, v)
+    np.testing.assert_array_equal(res2.marker_force, res.marker_force)
+    np.testing.assert_array_equal(res2.history, res.history[:-1])
+    assert res2.max_slip == res.history[-2] and res2.sweeps_done == 3
+    with pytest.raises(ValueError, match="stencils"):
+        direct_forcing(v2, grid, ms, target, DT, 3, 1 - kid, stencils=st)
+
+
+def test_forcing_independent_of_thread_count():
+    import numba
+
+    ms = fixed_sphere(12, centre=np.array([[0.43, 0.61, 0.02]]))
+    rng = np.random.default_rng(8)
+    vel0 = uniform_flow()
+    vel0 += 0.1 * rng.standard_normal(vel0.shape)
+    threads = numba.get_num_threads()
+    out = []
+    try:
+        for n in (1, 2):
+            numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+            v, fo = vel0.copy(), np.zeros_like(vel0)
+            res = direct_forcing(v, GRID, ms, np.zeros((len(ms), 3)), DT, 3, dl.KERNEL_ROMA3, fo)
+            out.append((v, fo, res.marker_force, res.history))
+    finally:
+        numba.set_num_threads(threads)
+    for a, b in zip(out[0], out[1], strict=True):
+        np.testing.assert_array_equal(a, b)

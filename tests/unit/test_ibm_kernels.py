@@ -441,3 +441,180 @@ def test_buried_mask_neighbour_and_wall():
     # without periodicity the spheres 0 and 1 are far apart
     far = buried_mask(centres, np.full(3, radius), pos, owner, None, (False,) * 3)
     assert not far[owner < 2].any()
+
+
+# ----------------------------------------------------- precomputed stencils, fused kernels
+
+
+def _stencils(box, x, kid, periodic):
+    m = len(x)
+    w = ibm.stencil_width(kid)
+    idx = np.zeros((m, 6, w), np.uint32)
+    wts = np.zeros((m, 6, w))
+    cnt = np.zeros((m, 6), np.int64)
+    shape = np.array(box.shape, np.int64)
+    args = (np.ascontiguousarray(x), box.inv_h, kid, periodic, box.lengths)
+    ibm.build_stencils(*args, shape, idx, wts, cnt, 0)
+    order = np.empty(m, np.int64)
+    start = np.zeros(box.shape[0] + 1, np.int64)
+    nslab = ibm.stencil_slabs(*args, box.shape[0], order, start)
+    return idx, wts, cnt, order, start, nslab
+
+
+@pytest.mark.parametrize("kid", REGISTRY)
+@pytest.mark.parametrize("axes", AXES)
+def test_built_stencils_equal_the_axis_stencils(kid, axes):
+    """Rows 2a (face) and 2a + 1 (centre) hold the stencils of _axis_stencil (also the
+    inline roma3 path, seams and walls)."""
+    periodic = AXES[axes]
+    box = Box((20, 9, 8))
+    rng = np.random.default_rng(5 + kid)
+    x = box.markers(rng, 200, periodic)
+    idx, wts, cnt, *_ = _stencils(box, x, kid, periodic)
+    ii = np.empty(ibm._MAXW, np.uint64)
+    ww = np.empty(ibm._MAXW)
+    for p in range(len(x)):
+        for a in range(3):
+            for s in range(2):
+                n = ibm._axis_stencil(
+                    x[p, a], 0.5 * s, box.inv_h[a], kid, periodic[a], box.lengths[a],
+                    box.shape[a], ii, ww,
+                )  # fmt: skip
+                dense = np.zeros(box.shape[a])
+                np.add.at(dense, ii[:n].astype(np.int64), ww[:n])
+                got = np.zeros(box.shape[a])
+                r = 2 * a + s
+                np.add.at(got, idx[p, r, : cnt[p, r]].astype(np.int64), wts[p, r, : cnt[p, r]])
+                np.testing.assert_allclose(got, dense, rtol=1e-14, atol=1e-15)
+
+
+@pytest.mark.parametrize("kid", REGISTRY)
+@pytest.mark.parametrize("axes", AXES)
+@pytest.mark.parametrize("nx", [6, 12, 37])
+def test_fused_kernels_equal_the_numpy_twins(kid, axes, nx):
+    """interpolate_slip: slip force and max slip of the three components; spread_stencils:
+    the three components (and force_out, and the summed force), serial (nx = 6) or by slabs."""
+    periodic = AXES[axes]
+    box = Box((nx, 7, 6))
+    rng = np.random.default_rng(nx + 7 * kid)
+    x = box.markers(rng, 150, periodic, clustered=100)
+    m = len(x)
+    idx, wts, cnt, order, start, nslab = _stencils(box, x, kid, periodic)
+    assert (nslab >= 2) == (nx >= 12)
+    assert sorted(order) == list(range(m))
+    vel = rng.standard_normal((3, *box.shape))
+    target = rng.standard_normal((m, 3))
+    inv_dt = 7.0
+    force = np.empty((m, 3))
+    chunk_max = np.zeros(-(-m // ibm._CHUNK))
+    ibm.interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max)
+    u = np.stack(
+        [
+            ibm.interpolate_face_ref(vel[c], c, x, box.h, kid, periodic, box.lengths)
+            for c in range(3)
+        ],
+        axis=1,
+    )
+    _close(force, (target - u) * inv_dt)
+    assert chunk_max.max() == pytest.approx(
+        np.sqrt(((target - u) ** 2).sum(axis=1)).max(), rel=1e-12
+    )
+    w = rng.uniform(0.5, 1.5, m) * box.h.prod()
+    dt = 0.3
+    out = rng.standard_normal(vel.shape)
+    total = rng.standard_normal((m, 3))
+    v1, o1, t1 = vel.copy(), out.copy(), total.copy()
+    ibm.spread_stencils(
+        force, w, dt, idx, wts, cnt, box.inv_h, v1, o1, True, t1, order, start, nslab
+    )
+    _close(t1, total + force)
+    for c in range(3):
+        ref = ibm.spread_face_ref(
+            force[:, c] * dt, w, c, x, box.h, kid, periodic, box.lengths, vel[c].copy()
+        )
+        _close(v1[c], ref)
+        ref = ibm.spread_face_ref(
+            force[:, c], w, c, x, box.h, kid, periodic, box.lengths, out[c].copy()
+        )
+        _close(o1[c], ref)
+    # without force_out
+    v2 = vel.copy()
+    ibm.spread_stencils(
+        force, w, dt, idx, wts, cnt, box.inv_h, v2, np.zeros((3, 1, 1, 1)), False, total.copy(),
+        order, start, nslab,
+    )  # fmt: skip
+    np.testing.assert_array_equal(v2, v1)
+    # adjoint: sum_l U_c F_c dV_l = sum_i u_c f_c dx dy dz
+    s = np.zeros_like(vel)
+    ibm.spread_stencils(
+        force, w, 1.0, idx, wts, cnt, box.inv_h, s, np.zeros((3, 1, 1, 1)), False, total.copy(),
+        order, start, nslab,
+    )  # fmt: skip
+    sl = (slice(None), *(slice(1, -1) if p else slice(None) for p in periodic))
+    lhs = (u * force * w[:, None]).sum()
+    rhs = (vel[sl] * s[sl]).sum() * box.h.prod()
+    assert lhs == pytest.approx(rhs, rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize("kid", REGISTRY)
+@pytest.mark.parametrize("axes", AXES)
+def test_fused_kernels_independent_of_thread_count(kid, axes):
+    periodic = AXES[axes]
+    box = Box((96, 12, 10), lengths=(3.0, 0.4, 0.3))
+    rng = np.random.default_rng(77 + kid)
+    x = box.markers(rng, 4000, periodic, clustered=3000)
+    m = len(x)
+    idx, wts, cnt, order, start, nslab = _stencils(box, x, kid, periodic)
+    vel = rng.standard_normal((3, *box.shape))
+    target = rng.standard_normal((m, 3))
+    w = rng.uniform(0.5, 1.5, m) * box.h.prod()
+    threads = numba.get_num_threads()
+    results = []
+    try:
+        for n in (1, 2, 2):
+            numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+            st = _stencils(box, x, kid, periodic)
+            for a, b in zip(st, (idx, wts, cnt, order, start, nslab), strict=True):
+                np.testing.assert_array_equal(a, b)
+            force = np.empty((m, 3))
+            cm = np.zeros(-(-m // ibm._CHUNK))
+            ibm.interpolate_slip(vel, idx, wts, cnt, target, 3.0, force, cm)
+            v, o, t = vel.copy(), np.zeros_like(vel), np.zeros((m, 3))
+            ibm.spread_stencils(
+                force, w, 0.1, idx, wts, cnt, box.inv_h, v, o, True, t, order, start, nslab
+            )
+            results.append((force, cm, v, o, t))
+    finally:
+        numba.set_num_threads(threads)
+    for r in results[1:]:
+        for a, b in zip(r, results[0], strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("kid", REGISTRY)
+def test_refresh_markers_equals_positions_targets_and_stencils(kid):
+    from saltation_cli.particles.ibm import MarkerSet, _wrap
+
+    periodic = CHANNEL
+    box = Box((24, 10, 12), lengths=(1.2, 0.5, 0.6))
+    rng = np.random.default_rng(9)
+    centres = rng.uniform([-0.1, 0.15, -0.1], [1.3, 0.35, 0.7], size=(5, 3))
+    ms = MarkerSet.from_spheres(centres, np.full(5, 0.08), box.h[0])
+    vel_p, om_p = rng.standard_normal((5, 3)), rng.standard_normal((5, 3))
+    m, w = len(ms), ibm.stencil_width(kid)
+    first = 37
+    pos = np.zeros((m, 3))
+    target = np.zeros((m, 3))
+    idx, wts, cnt = np.zeros((m, 6, w), np.uint32), np.zeros((m, 6, w)), np.zeros((m, 6), np.int64)
+    ibm.refresh_markers(
+        centres, vel_p, om_p, ms.owner, ms.offsets, first, box.inv_h, kid, periodic,
+        box.lengths, np.array(box.shape, np.int64), pos, target, idx, wts, cnt,
+    )  # fmt: skip
+    want = _wrap(centres[ms.owner] + ms.offsets, box.lengths, periodic)
+    np.testing.assert_allclose(pos[first:], want[first:], rtol=0, atol=1e-15)
+    assert np.all(pos[:first] == 0.0)
+    np.testing.assert_allclose(target[first:], ms.rigid_velocity(vel_p, om_p)[first:], atol=1e-14)
+    ref = _stencils(box, pos, kid, periodic)
+    np.testing.assert_array_equal(idx[first:], ref[0][first:])
+    np.testing.assert_array_equal(wts[first:], ref[1][first:])
+    np.testing.assert_array_equal(cnt[first:], ref[2][first:])

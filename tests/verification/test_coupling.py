@@ -142,3 +142,46 @@ def test_fixed_bed_force_balance_in_steady_laminar_flow(scheme):
     wall = RHO_F * nu * (2.0 * u_first / dy).sum() * dx * dz
     assert drag > 0.1 * body  # the spheres carry a real share of the load
     assert abs(body - drag - wall) / body < 0.01
+
+
+def test_marker_bookkeeping_keeps_the_stencils_of_moved_markers():
+    """Markers sorted by cell per group (fixed first); after the spheres move, positions,
+    targets and stencils equal a fresh build; the forcing skips the last measurement."""
+    from saltation_cli.particles.ibm import MarkerSet, MarkerStencils, _wrap
+
+    grid = StaggeredGrid(
+        (24, 16, 20),
+        (0.012, 0.008, 0.010),
+        (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC),
+    )
+    pos = np.array([[0.003, 0.0015, 0.004], [0.009, 0.0035, 0.0021], [0.0005, 0.005, 0.0095]])
+    particles = ParticleState.from_arrays(
+        pos, np.full(3, 0.003), 2650.0, np.array([True, False, False])
+    )
+    mat = Material(density=2650.0, diameter=0.003)
+    dem = DEM((0.012, 0.008, 0.010), grid.faces, mat, impact_speed=0.1)
+    co = ImmersedSpheres(grid, particles, dem, rho_f=RHO_F)
+    ms, nf = co.markers, co.n_fixed_markers
+    assert np.all(ms.owner[:nf] == 0) and np.all(ms.owner[nf:] > 0)
+    for sl in (slice(0, nf), slice(nf, None)):
+        cell = np.floor(ms.positions[sl] / grid.spacing).astype(np.int64)
+        key = (cell[:, 0] * 100 + cell[:, 1]) * 100 + cell[:, 2]
+        assert np.all(np.diff(key) >= 0)
+    rng = np.random.default_rng(2)
+    particles.position[1:] += rng.uniform(-0.002, 0.002, (2, 3))
+    particles.velocity[1:] = rng.standard_normal((2, 3))
+    particles.omega[1:] = rng.standard_normal((2, 3))
+    co._refresh_markers()
+    want = _wrap(particles.position[ms.owner] + ms.offsets, grid.lengths, grid.periodic)
+    np.testing.assert_allclose(ms.positions, want, atol=1e-15)
+    rigid = MarkerSet(want, ms.weights, ms.owner, ms.offsets).rigid_velocity(
+        particles.velocity, particles.omega
+    )
+    np.testing.assert_allclose(co._target[nf:], rigid[nf:], atol=1e-13)
+    fresh = MarkerStencils(grid, ms.positions, co.kernel_id)
+    for name in ("idx", "wts", "cnt", "order", "start"):
+        np.testing.assert_array_equal(getattr(co._stencils, name), getattr(fresh, name))
+    vel = grid.new_velocity()
+    vel[0] = 0.1
+    co.force(vel, 1e-4)
+    assert co.sweeps_done == co.sweeps and co.max_slip > 0.0
