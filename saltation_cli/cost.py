@@ -1,9 +1,9 @@
 """Cost model behind ``saltate validate``: memory and core-hours a case will take.
 
 The time figures are per-unit costs measured by ``saltate bench`` and recorded in
-``benchmarks/README.md``: the single-phase step by scheme; for phases with resolved spheres
-the ratio of the compiled reference solver (SPEC §6: CP3d ``channelACM`` 139 over
-``channel2nd`` 59 ns/cell/step) until saltate's own particle-laden step is measured.
+``benchmarks/README.md``: the single-phase step by scheme (``bench fluid``); for phases with
+resolved spheres the laden/single-phase ratio of ``bench ibm`` (a 192 x 96 x 128 subdomain
+of the paper's bed, D/dx = 16, 0.068 markers per cell against the paper's 0.052).
 ``basis`` says which figures are in use.
 """
 
@@ -34,16 +34,15 @@ class CostFigures:
 MEASURED_FIGURES = CostFigures(
     # saltate bench fluid, 256x128x128, 1 thread (benchmarks/README.md, 2026-12-13)
     fluid_ns_per_cell_step={"ab2": 61.2, "rk3": 176.8},
-    # resolved spheres: CP3d's ratio channelACM / channel2nd = 139 / 59 until saltate's
-    # own particle-laden step is measured
-    laden_factor=139.0 / 59.0,
+    # resolved spheres: saltate bench ibm, 1 thread, laden 115.9 over single-phase 54.1
+    laden_factor=115.9 / 54.1,
     basis=(
         "saltate bench fluid on this 2-core machine (256x128x128, 1 thread: AB2 61.2,"
         " RK3 176.8 core-ns/cell/step; benchmarks/README.md); phases with resolved spheres"
-        " scaled by CP3d's particle-laden/single-phase ratio 139/59 until the IBM step is"
-        " measured; the bed phase's DEM settling is not counted"
+        " scaled by saltate bench ibm's laden/single-phase ratio 115.9/54.1 (paper-bed"
+        " subdomain, D/dx 16, 1 thread); the bed phase's DEM settling is not counted"
     ),
-    label="saltate bench fluid figures; spheres scaled by CP3d's ratio",
+    label="saltate bench fluid and bench ibm figures",
 )
 
 
