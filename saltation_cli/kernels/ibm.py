@@ -272,6 +272,29 @@ def marker_cell(x, stag_x, inv_h_x, periodic_x, length_x, span):
     return k
 
 
+@njit(cache=True)
+def _colour_parts(start, nslab, colour, part):
+    """Split the slabs colour, colour + 2, ... into parts of equal marker shares.
+
+    Part w takes the slabs whose marker-count midpoints fall in the fraction w/ncs ..
+    (w+1)/ncs of the colour's markers (written into ``part``); returns ncs, or 0 when the
+    colour has no markers.
+    """
+    ncs = (nslab - colour + 1) // 2
+    total = 0
+    for t in range(ncs):
+        total += start[colour + 2 * t + 1] - start[colour + 2 * t]
+    if total == 0:
+        return 0
+    before = 0
+    for t in range(ncs):
+        s = colour + 2 * t
+        cnt = start[s + 1] - start[s]
+        part[s] = min(((2 * before + cnt) * ncs) // (2 * total), ncs - 1)
+        before += cnt
+    return ncs
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def spread_face(values, weights, component, markers, inv_h, h, kernel_id, periodic, lengths, out):
     """out[i] += sum_l values[l] weights[l] delta_h(x_i - X_l), in parallel over x-slabs.
@@ -325,18 +348,9 @@ def spread_face(values, weights, component, markers, inv_h, h, kernel_id, period
         # markers, so the static schedule of the prange gives each thread a run of parts
         # holding an equal share of the markers whatever the thread count (and any split
         # gives the same sums: the slabs of a colour write disjoint x-planes)
-        ncs = (nslab - colour + 1) // 2
-        total = 0
-        for t in range(ncs):
-            total += start[colour + 2 * t + 1] - start[colour + 2 * t]
-        if total == 0:
+        ncs = _colour_parts(start, nslab, colour, part)
+        if ncs == 0:
             continue
-        before = 0
-        for t in range(ncs):
-            s = colour + 2 * t
-            cnt = start[s + 1] - start[s]
-            part[s] = min(((2 * before + cnt) * ncs) // (2 * total), ncs - 1)
-            before += cnt
         for w in prange(ncs):
             for t in range(ncs):
                 s = colour + 2 * t
@@ -651,18 +665,9 @@ def spread_stencils(
     part = np.empty(nslab, np.int64)
     for colour in range(2):
         # the parts of spread_face: equal shares of the colour's markers per thread run
-        ncs = (nslab - colour + 1) // 2
-        tot = 0
-        for t in range(ncs):
-            tot += start[colour + 2 * t + 1] - start[colour + 2 * t]
-        if tot == 0:
+        ncs = _colour_parts(start, nslab, colour, part)
+        if ncs == 0:
             continue
-        before = 0
-        for t in range(ncs):
-            s = colour + 2 * t
-            n = start[s + 1] - start[s]
-            part[s] = min(((2 * before + n) * ncs) // (2 * tot), ncs - 1)
-            before += n
         for w in prange(ncs):
             for t in range(ncs):
                 s = colour + 2 * t
