@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from saltation_cli.grid import StaggeredGrid
+from saltation_cli.grid import NO_SLIP, StaggeredGrid
 from saltation_cli.kernels.coupling import inner_integrals, marker_loads
 from saltation_cli.kernels.delta import KERNELS
 from saltation_cli.kernels.ibm import refresh_markers
@@ -128,7 +128,7 @@ class ImmersedSpheres:
         span = float(particles.diameter.max(initial=0.0)) / h + 4.0
         if np.any(self.periodic & (np.asarray(grid.cells) < span)):
             raise ValueError("a periodic axis is shorter than a sphere plus 4 cells")
-        wall_y = 0.0 if grid.faces[2] == 1 else None  # a no-slip bed at y = 0
+        wall_y = 0.0 if grid.faces[2] == NO_SLIP else None  # a no-slip bed at y = 0
         pos, rad = particles.position, particles.radius
         sets = []
         for idx, skip in ((self.fixed_idx, skip_buried), (self.mobile_idx, False)):
