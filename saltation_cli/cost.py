@@ -12,11 +12,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-# float64 arrays per cell: u, v, w, p; AB2 right-hand sides now and before (6); IBM force (3);
-# eddy viscosity; solid fraction; pressure right-hand side; the FFT work array (about 2
-# real arrays for the half-spectrum complex field).
-FLOAT64_ARRAYS_PER_CELL = 4 + 6 + 3 + 1 + 1 + 1 + 2
-BYTES_PER_MARKER = 8 * 16  # position, velocity, force, slip, weights of one marker
+# float64 arrays per cell: u, v, w, p; AB2 right-hand sides now and before (6); eddy
+# viscosity; solid fraction; pressure right-hand side; the FFT work array (about 2 real
+# arrays for the half-spectrum complex field). The IBM forces the velocity in place and
+# keeps its forces on the markers: no Eulerian force field.
+FLOAT64_ARRAYS_PER_CELL = 4 + 6 + 1 + 1 + 1 + 2
+# one marker: position, offset, weight, owner (64 B); target velocity and summed impulse
+# (48); its precomputed stencils - 6 rows of 3 uint32 indices and 3 float64 weights, 6
+# counts, the slab order (230, roma3); the sweep's marker force and its sum (48)
+BYTES_PER_MARKER = 64 + 48 + 230 + 48
 BYTES_PER_PARTICLE = 8 * 40  # state, loads, history (contact pairs counted apart)
 BYTES_PER_CONTACT = 8 * 8  # pair ids, tangential spring, age
 

@@ -158,7 +158,7 @@ class MarkerStencils:
         w = stencil_width(self.kernel_id)
         self.idx = np.zeros((m, 6, w), np.uint32)
         self.wts = np.zeros((m, 6, w))
-        self.cnt = np.zeros((m, 6), np.int64)
+        self.cnt = np.zeros((m, 6), np.uint8)  # points per row (<= 6)
         self.order = np.arange(m, dtype=np.int64)
         self.start = np.zeros(max(2, self.grid_shape[0] + 1), np.int64)
         self.nslab = 1

@@ -451,7 +451,7 @@ def _stencils(box, x, kid, periodic):
     w = ibm.stencil_width(kid)
     idx = np.zeros((m, 6, w), np.uint32)
     wts = np.zeros((m, 6, w))
-    cnt = np.zeros((m, 6), np.int64)
+    cnt = np.zeros((m, 6), np.uint8)
     shape = np.array(box.shape, np.int64)
     args = (np.ascontiguousarray(x), box.inv_h, kid, periodic, box.lengths)
     ibm.build_stencils(*args, shape, idx, wts, cnt, 0)
