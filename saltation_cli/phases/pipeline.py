@@ -55,6 +55,12 @@ def _run_simulate(rc, model, run, index, phase, progress) -> None:
 
     def record(_n, _t, dt):  # streamed, so a long run can be watched
         row = {"phase": index, **diagnose(model.solver, model.state, dt, work).as_dict()}
+        if isinstance(model, ParticleFluidModel):
+            # the immersed boundaries' health: slip left before the last sweep [m/s], the
+            # sweeps done and the DEM sub-steps of the last step
+            row["ibm_max_slip"] = model.coupling.max_slip
+            row["ibm_sweeps"] = model.coupling.sweeps_done
+            row["dem_substeps"] = model.last_substeps
         run.append_rows("diagnostics.csv", [row])
 
     callbacks = [(Trigger.from_schedule(case.output.diagnostics, big_t, t0), record)]

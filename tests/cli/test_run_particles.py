@@ -75,3 +75,6 @@ def test_run_settling_sphere_writes_its_history(tmp_path):
     # the fluid pushes back: the hydrodynamic force points up
     assert float(rows[-1]["hydro_force_y"]) > 0.0
     assert math.isclose(float(rows[0]["position_y"]), 0.02)
+    diag = list(csv.DictReader((out / "diagnostics.csv").open(encoding="utf-8")))
+    assert int(diag[-1]["ibm_sweeps"]) == 3 and int(diag[-1]["dem_substeps"]) >= 1
+    assert 0.0 <= float(diag[-1]["ibm_max_slip"]) < abs(v)  # the sweeps hold the no-slip
