@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from saltation_cli.kernels.volume_fraction import box_fraction, box_fraction_ref
+
 
 @njit(cache=True)
 def marker_loads(marker_force, weights, offsets, owner, force, torque):
@@ -31,32 +33,6 @@ def marker_loads(marker_force, weights, offsets, owner, force, torque):
         torque[p, 2] += rx * fy - ry * fx
 
 
-@njit(cache=True)
-def _cv_fraction(x, y, z, hx, hy, hz, cx, cy, cz, r):
-    """Solid fraction of the box centred at (x, y, z), sides h, in the sphere (c, r):
-    exact 0/1 away from the surface, the corner level set of Kempe & Froehlich near it."""
-    dx, dy, dz = x - cx, y - cy, z - cz
-    d = math.sqrt(dx * dx + dy * dy + dz * dz)
-    half_diag = 0.5 * math.sqrt(hx * hx + hy * hy + hz * hz)
-    if d - half_diag >= r:
-        return 0.0
-    if d + half_diag <= r:
-        return 1.0
-    neg = 0.0
-    tot = 0.0
-    for a in range(2):
-        ex = dx + (a - 0.5) * hx
-        for b in range(2):
-            ey = dy + (b - 0.5) * hy
-            for q in range(2):
-                ez = dz + (q - 0.5) * hz
-                phi = math.sqrt(ex * ex + ey * ey + ez * ez) - r
-                tot += abs(phi)
-                if phi < 0.0:
-                    neg -= phi
-    return neg / tot if tot > 0.0 else 0.0
-
-
 @njit(cache=True, inline="always")
 def _unknown(i, n, periodic):
     """The stored unknown 1..n of (unwrapped) index i, or -1 off a wall axis."""
@@ -69,11 +45,11 @@ def _unknown(i, n, periodic):
 def inner_integrals(vel, spheres, centres, radii, h, periodic, linear, angular):
     """linear[q] = sum alpha u dV, angular[q] = sum alpha r x u dV over sphere spheres[q].
 
-    ``alpha`` is the solid fraction of each face's control volume (:func:`_cv_fraction`),
-    ``r`` the face position minus the centre (not wrapped), ``dV = hx hy hz``. The 0/1
-    cases are found by squared distances and the rows of the bounding box are cut to the
-    sphere's reach (equal to evaluating every face of the box, to rounding at the 0/1
-    thresholds).
+    ``alpha`` is the solid fraction of each face's control volume (``box_fraction`` of
+    ``volume_fraction.py``, the level set of the solid-fraction field), ``r`` the face
+    position minus the centre (not wrapped), ``dV = hx hy hz``. The 0/1 cases are found
+    by squared distances and the rows of the bounding box are cut to the sphere's reach
+    (equal to evaluating every face of the box, to rounding at the 0/1 thresholds).
     """
     n = (vel.shape[1] - 2, vel.shape[2] - 2, vel.shape[3] - 2)
     dvol = h[0] * h[1] * h[2]
@@ -125,14 +101,14 @@ def inner_integrals(vel, spheres, centres, radii, h, periodic, linear, angular):
                         d2 = rho2 + (z - cz) * (z - cz)
                         if d2 >= ro2:  # outside (alpha = 0)
                             continue
+                        rx, ry, rz = x - cx, y - cy, z - cz
                         if d2 <= ri2:  # inside: the corner level set would give 1
                             alpha = 1.0
                         else:
-                            alpha = _cv_fraction(x, y, z, h[0], h[1], h[2], cx, cy, cz, r)
+                            alpha = box_fraction(rx, ry, rz, h[0], h[1], h[2], r)
                             if alpha == 0.0:
                                 continue
                         u = alpha * vel[c, ii, jj, kk] * dvol
-                        rx, ry, rz = x - cx, y - cy, z - cz
                         if c == 0:
                             lx += u
                             ay += rz * u
@@ -173,7 +149,7 @@ def inner_integrals_ref(vel, spheres, centres, radii, h, periodic):
                     d = d - length * np.round(d / length)
                 rel.append(d)
             rx, ry, rz = np.meshgrid(*rel, indexing="ij")
-            alpha = np.vectorize(_cv_fraction_np)(rx, ry, rz, h[0], h[1], h[2], radii[p])
+            alpha = np.vectorize(box_fraction_ref)(rx, ry, rz, h[0], h[1], h[2], radii[p])
             u = alpha * vel[c, 1:-1, 1:-1, 1:-1] * dvol
             linear[q, c] = u.sum()
             r = (rx, ry, rz)
@@ -183,21 +159,3 @@ def inner_integrals_ref(vel, spheres, centres, radii, h, periodic):
                 b, d = (a + 1) % 3, (a + 2) % 3
                 angular[q, a] += ((r[b] * e[d] - r[d] * e[b]) * u).sum()
     return linear, angular
-
-
-def _cv_fraction_np(dx, dy, dz, hx, hy, hz, r):
-    """Plain-Python twin of :func:`_cv_fraction` with the offset from the centre given."""
-    d = math.sqrt(dx * dx + dy * dy + dz * dz)
-    half_diag = 0.5 * math.sqrt(hx * hx + hy * hy + hz * hz)
-    if d - half_diag >= r:
-        return 0.0
-    if d + half_diag <= r:
-        return 1.0
-    phis = [
-        math.sqrt((dx + a * hx) ** 2 + (dy + b * hy) ** 2 + (dz + q * hz) ** 2) - r
-        for a in (-0.5, 0.5)
-        for b in (-0.5, 0.5)
-        for q in (-0.5, 0.5)
-    ]
-    tot = sum(abs(v) for v in phis)
-    return sum(-v for v in phis if v < 0.0) / tot if tot > 0.0 else 0.0

@@ -343,11 +343,9 @@ def spread_face(values, weights, component, markers, inv_h, h, kernel_id, period
             offset[ch, sp] += 1
     part = np.empty(nslab, np.int64)
     for colour in range(2):
-        # the slabs colour, colour + 2, ... go to ncs parts: part w takes the slabs whose
-        # marker-count midpoints fall in the fraction w/ncs..(w+1)/ncs of the colour's
-        # markers, so the static schedule of the prange gives each thread a run of parts
-        # holding an equal share of the markers whatever the thread count (and any split
-        # gives the same sums: the slabs of a colour write disjoint x-planes)
+        # equal marker shares per part (_colour_parts), so the static schedule of the
+        # prange balances the threads; any split gives the same sums, as the slabs of a
+        # colour write disjoint x-planes
         ncs = _colour_parts(start, nslab, colour, part)
         if ncs == 0:
             continue

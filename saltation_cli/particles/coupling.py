@@ -46,30 +46,17 @@ from __future__ import annotations
 import numpy as np
 
 from saltation_cli.grid import NO_SLIP, StaggeredGrid
-from saltation_cli.kernels.coupling import inner_integrals, marker_loads
+from saltation_cli.kernels.coupling import inner_integrals
 from saltation_cli.kernels.delta import KERNELS
 from saltation_cli.kernels.ibm import refresh_markers
-from saltation_cli.particles.ibm import MarkerSet, MarkerStencils, _wrap, direct_forcing
+from saltation_cli.particles.ibm import (
+    MarkerSet,
+    MarkerStencils,
+    direct_forcing,
+    hydrodynamic_load,
+)
 from saltation_cli.particles.markers import buried_mask
 from saltation_cli.state import ParticleState
-
-
-def _concat(sets: list[MarkerSet]) -> MarkerSet:
-    return MarkerSet(
-        np.ascontiguousarray(np.concatenate([s.positions for s in sets])),
-        np.concatenate([s.weights for s in sets]),
-        np.concatenate([s.owner for s in sets]),
-        np.concatenate([s.offsets for s in sets]),
-    )
-
-
-def _take(ms: MarkerSet, order: np.ndarray) -> MarkerSet:
-    return MarkerSet(
-        np.ascontiguousarray(ms.positions[order]),
-        ms.weights[order].copy(),
-        ms.owner[order].copy(),
-        np.ascontiguousarray(ms.offsets[order]),
-    )
 
 
 class ImmersedSpheres:
@@ -156,10 +143,10 @@ class ImmersedSpheres:
             # sorted by cell (x, then y, then z) for the cache of the forcing kernels; the
             # mobile markers keep this order as they move (their spheres move little)
             cell = np.floor(ms.positions / h).astype(np.int64)
-            ms = _take(ms, np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0])))
+            ms = ms.select(np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0])))
             sets.append(ms)
         self.n_fixed_markers = len(sets[0])
-        self.markers = _concat(sets)
+        self.markers = MarkerSet.concatenate(sets)
         self._target = np.zeros((len(self.markers), 3))
         self._impulse = np.zeros((len(self.markers), 3))
         n_mob = len(self.mobile_idx)
@@ -167,10 +154,9 @@ class ImmersedSpheres:
         self._inner_ang = np.zeros((n_mob, 3))
         self.max_slip = 0.0
         self.sweeps_done = 0
-        self._stencils = None
-        self._refresh_markers()
         # the stencils of all markers; those of the fixed spheres (first) never change
         self._stencils = MarkerStencils(grid, self.markers.positions, self.kernel_id)
+        self._refresh_markers()
 
     # -- marker bookkeeping --------------------------------------------------------------
     def _refresh_markers(self) -> None:
@@ -181,12 +167,6 @@ class ImmersedSpheres:
         ms = self.markers
         p = self.particles
         st = self._stencils
-        if st is None:  # in __init__, before the stencils exist
-            owner = ms.owner[nf:]
-            ms.positions[nf:] = p.position[owner] + ms.offsets[nf:]
-            _wrap(ms.positions[nf:], self.lengths, self.periodic)
-            self._target[nf:] = p.velocity[owner] + np.cross(p.omega[owner], ms.offsets[nf:])
-            return
         refresh_markers(
             p.position, p.velocity, p.omega, ms.owner, ms.offsets, nf, st.inv_h,
             self.kernel_id, st.periodic, st.lengths, st._shape, ms.positions, self._target,
@@ -248,15 +228,12 @@ class ImmersedSpheres:
         Fills ``particles.hydro_force``/``hydro_torque``; returns the DEM sub-step count.
         """
         p = self.particles
-        force = np.zeros((len(p), 3))
-        torque = np.zeros((len(p), 3))
-        ms = self.markers
-        marker_loads(self._impulse, ms.weights, ms.offsets, ms.owner, force, torque)
+        # the impulses of the step's sweeps over dt: the mean IBM force of the step
+        force, torque = hydrodynamic_load(
+            self._impulse, self.markers, len(p), rho_f=self.rho_f / dt
+        )
         self._impulse[...] = 0.0
-        force *= -self.rho_f / dt
-        torque *= -self.rho_f / dt
         mob = self.mobile_idx
-        substeps = 0
         if len(mob):
             lin, ang = self._inner(vel)
             force[mob] += self.rho_f * (lin - self._inner_lin) / dt
@@ -264,9 +241,10 @@ class ImmersedSpheres:
             self._inner_lin, self._inner_ang = lin, ang
         p.hydro_force[...] = force
         p.hydro_torque[...] = torque
-        if len(mob):
-            volume = np.pi * p.diameter[mob] ** 3 / 6.0
-            force[mob] += ((p.density[mob] - self.rho_f) * volume)[:, None] * self.gravity
-            substeps = self.dem.advance(p, force, torque, dt)
-            self._refresh_markers()
+        if not len(mob):
+            return 0
+        submerged = p.mass[mob] * (1.0 - self.rho_f / p.density[mob])  # (rho_p - rho_f) V
+        force[mob] += submerged[:, None] * self.gravity
+        substeps = self.dem.advance(p, force, torque, dt)
+        self._refresh_markers()
         return substeps

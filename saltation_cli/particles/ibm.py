@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from saltation_cli.kernels.coupling import marker_loads
 from saltation_cli.kernels.halo import fill_velocity_halo
 from saltation_cli.kernels.ibm import (
     _CHUNK,
@@ -116,13 +117,24 @@ class MarkerSet:
         return out
 
     def select(self, keep: np.ndarray) -> MarkerSet:
-        """A new set holding only the markers where the bool mask ``keep`` is True."""
-        keep = np.asarray(keep, dtype=bool)
+        """A new set of the markers ``keep`` picks: a bool mask, or indices in the order
+        wanted."""
+        keep = np.asarray(keep)
         return MarkerSet(
             np.ascontiguousarray(self.positions[keep]),
             self.weights[keep].copy(),
             self.owner[keep].copy(),
-            self.offsets[keep].copy(),
+            np.ascontiguousarray(self.offsets[keep]),
+        )
+
+    @classmethod
+    def concatenate(cls, sets: list[MarkerSet]) -> MarkerSet:
+        """One set holding the markers of ``sets`` in order."""
+        return cls(
+            np.ascontiguousarray(np.concatenate([s.positions for s in sets])),
+            np.concatenate([s.weights for s in sets]),
+            np.concatenate([s.owner for s in sets]),
+            np.concatenate([s.offsets for s in sets]),
         )
 
     def rigid_velocity(self, velocity: np.ndarray, omega: np.ndarray) -> np.ndarray:
@@ -324,11 +336,9 @@ def direct_forcing(
 def hydrodynamic_load(
     marker_force: np.ndarray,
     markers: MarkerSet,
-    centres: np.ndarray,
+    n_spheres: int,
     *,
     rho_f: float = 1.0,
-    lengths=None,
-    periodic=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     r"""IBM force and torque of the fluid on each sphere.
 
@@ -339,28 +349,28 @@ def hydrodynamic_load(
                        \times \mathbf{F}_l\,\Delta V_l,
 
     with :math:`\mathbf{F}_l` the marker forces summed over the sweeps
-    (``ForcingResult.marker_force``) and the minimum image of :math:`\mathbf{X}_l -
-    \mathbf{x}_p` on periodic axes (when ``lengths`` and ``periodic`` are given; otherwise
-    plain differences). Sign: a fixed sphere in a flow along +x gets a force along +x.
+    (``ForcingResult.marker_force``; a marker impulse gives the impulses) and
+    :math:`\mathbf{X}_l - \mathbf{x}_p` the markers' ``offsets`` (never wrapped, so no
+    image question on periodic axes); summed by :func:`saltation_cli.kernels.coupling.
+    marker_loads`. Sign: a fixed sphere in a flow along +x gets a force along +x.
     This is the IBM part only: the rate of change of the fluid momentum inside the particle
     (:math:`\rho_f\,\mathrm{d}/\mathrm{d}t \int_{V_p} \mathbf{u}\,\mathrm{d}V`, Uhlmann 2005
-    eq. 19-20; Breugem 2012) is the caller's to add.
+    eq. 19-20; Kempe & Fröhlich 2012) is the caller's to add.
 
     Returns
     -------
-    force, torque : (P, 3) arrays [N] and [N m], P = ``len(centres)``.
+    force, torque : (n_spheres, 3) arrays [N] and [N m].
     """
-    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
-    n_p = len(centres)
-    fdv = np.asarray(marker_force, dtype=float).reshape(-1, 3) * markers.weights[:, None]
-    r = markers.positions - centres[markers.owner]
-    if lengths is not None and periodic is not None:
-        per = np.asarray(periodic, dtype=bool)
-        length = np.asarray(lengths, dtype=float)
-        r[:, per] -= length[per] * np.round(r[:, per] / length[per])
-    torque_l = np.cross(r, fdv)
-    force = np.zeros((n_p, 3))
-    torque = np.zeros((n_p, 3))
-    np.add.at(force, markers.owner, fdv)
-    np.add.at(torque, markers.owner, torque_l)
-    return -rho_f * force, -rho_f * torque
+    force = np.zeros((n_spheres, 3))
+    torque = np.zeros((n_spheres, 3))
+    marker_loads(
+        np.ascontiguousarray(marker_force, dtype=float).reshape(-1, 3),
+        markers.weights,
+        markers.offsets,
+        markers.owner,
+        force,
+        torque,
+    )
+    force *= -rho_f
+    torque *= -rho_f
+    return force, torque

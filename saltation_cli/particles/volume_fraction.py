@@ -5,10 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from saltation_cli.grid import StaggeredGrid
-from saltation_cli.kernels.volume_fraction import (
-    add_sphere_fractions,
-    add_sphere_fractions_sampled,
-)
+from saltation_cli.kernels.volume_fraction import add_sphere_fractions
 
 METHODS = ("level_set", "sampled")
 
@@ -38,10 +35,7 @@ def solid_fraction(
         np.asarray(grid.cells, dtype=np.int64),
         np.asarray(grid.periodic),
     )
-    if method == "sampled":
-        if samples < 1:
-            raise ValueError("samples must be at least 1")
-        add_sphere_fractions_sampled(*args, int(samples), out)
-    else:
-        add_sphere_fractions(*args, out)
+    if method == "sampled" and samples < 1:
+        raise ValueError("samples must be at least 1")
+    add_sphere_fractions(*args, int(samples) if method == "sampled" else 0, out)
     return out

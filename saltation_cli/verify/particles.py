@@ -207,7 +207,7 @@ def bounce(rc: ResolvedCase, stokes: float, threads: int = 1) -> dict:
         speeds.append(float(p.velocity[0, 1]))
 
     watch(0, 0.0, 0.0)
-    duration = 3.0 * (p.position[0, 1] - radius) / u0 + 0.0
+    duration = 3.0 * (p.position[0, 1] - radius) / u0
     numerics = case.numerics
     advance(model, duration, numerics, [(Trigger(every_steps=1), watch)])
     gaps_a, v = np.array(gaps), np.array(speeds)
