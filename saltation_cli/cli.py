@@ -455,7 +455,13 @@ def bench(
     threads: Annotated[int, typer.Option("--threads", min=0, help="threads; 0 all")] = 0,
     as_json: JsonOpt = False,
 ) -> None:
-    """Measure the cost of the solver parts (ns per cell per step, bytes per cell)."""
+    """Measure the cost of the solver parts (ns per cell per step, bytes per cell).
+
+    Beside the figures, the host's triad bandwidth and gather costs, measured in the same
+    process, and (fluid, ibm) the step against its bandwidth floor.
+    """
+    from saltation_cli.bench.machine import host_line
+
     if target == "dem":
         from saltation_cli.bench.dem import run_dem_bench
 
@@ -470,6 +476,7 @@ def bench(
             f" ({res.ns_per_mobile_substep:.0f} per mobile sphere), dt_dem {res.dt_dem:.3g} s,"
             f" {res.substeps} sub-steps, {res.contacts_per_mobile:.2f} contacts per mobile sphere"
         )
+        console.out.print(host_line(res.machine), markup=False)
         return
     if target == "ibm":
         if scheme not in ("ab2", "rk3"):
@@ -492,6 +499,13 @@ def bench(
         )
         for part, ns in res.split_ns_per_cell.items():
             console.out.print(f"  {part:24s} {ns:7.2f} ns/cell")
+        line = host_line(
+            res.machine,
+            res.floor_ns_per_cell_step,
+            res.bytes_per_cell_step_floor,
+            res.ns_per_cell_step_single_phase,
+        )
+        console.out.print(f"{line} (single-phase step)", markup=False)
         return
     if target != "fluid":
         console.err.print(f"[bold red]error[/]: bench: expected fluid, dem or ibm, got {target!r}")
@@ -524,6 +538,15 @@ def bench(
     )
     for part, ns in result.profile_ns_per_cell.items():
         console.out.print(f"  {part:34s} {ns:7.2f} ns/cell")
+    console.out.print(
+        host_line(
+            result.machine,
+            result.floor_ns_per_cell_step,
+            result.bytes_per_cell_step_floor,
+            result.ns_per_cell_step,
+        ),
+        markup=False,
+    )
 
 
 @app.command()

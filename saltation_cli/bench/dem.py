@@ -2,18 +2,20 @@
 
 The 6355 spheres of ``cases/beds/ji2014_bed_spheres.txt`` in the paper's box, the 2137 with
 centre below 1 mm fixed, the others free under their submerged weight with the paper's
-reduced gravity (69.8 m/s^2) and the material of ``cases/paper.toml``.
+reduced gravity (69.8 m/s^2) and the material of ``cases/paper.toml``. The host's triad
+bandwidth and gather costs (:mod:`saltation_cli.bench.machine`) are measured beside.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from saltation_cli.bed.build import face_codes
 from saltation_cli.bed.sphere_file import read_sphere_file
+from saltation_cli.bench.machine import measure_machine
 from saltation_cli.config.resolve import load_case
 from saltation_cli.embedded import cases_dir
 
@@ -30,6 +32,7 @@ class DEMBenchResult:
     ns_per_particle_substep: float
     ns_per_mobile_substep: float
     contacts_per_mobile: float
+    machine: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -81,4 +84,5 @@ def run_dem_bench(outer_steps: int, threads: int, dt_outer: float = 1.0e-5) -> D
         ns_per_particle_substep=wall / substeps / n * 1e9,
         ns_per_mobile_substep=wall / substeps / mobile * 1e9,
         contacts_per_mobile=float(touching),
+        machine=measure_machine(threads).as_dict(),
     )

@@ -2,7 +2,10 @@
 
 A closed channel (periodic x and z, no-slip y walls) driven by a body force, started from
 a laminar profile with random perturbations, timed over a number of steps after a warm-up
-step that also compiles the kernels. Peak RSS is read from the operating system.
+step that also compiles the kernels. Peak RSS is read from the operating system. The
+host's triad bandwidth and gather costs are measured after (so that their arrays stay out
+of the peak RSS), and the step is set against its bandwidth floor: the bytes per cell of
+:func:`~saltation_cli.bench.machine.fluid_step_bytes_per_cell` at the triad bandwidth.
 """
 
 from __future__ import annotations
@@ -10,10 +13,15 @@ from __future__ import annotations
 import resource
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from saltation_cli.bench.machine import (
+    floor_ns_per_cell,
+    fluid_step_bytes_per_cell,
+    measure_machine,
+)
 from saltation_cli.grid import NO_SLIP, PERIODIC, StaggeredGrid
 
 
@@ -33,6 +41,9 @@ class FluidBenchResult:
     runtime_bytes: int
     seconds_per_step: float
     profile_ns_per_cell: dict[str, float]
+    bytes_per_cell_step_floor: float = 0.0
+    floor_ns_per_cell_step: float = 0.0
+    machine: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -73,6 +84,9 @@ def run_fluid_bench(
     parts = _profile(solver, state, dt, steps)
     rhs_time = parts["right-hand side (halo + kernel)"] * n * 1e-9
     solve_time = parts["pressure solve"] * n * 1e-9
+    peak = peak_rss_bytes()
+    machine = measure_machine(threads).as_dict()
+    floor_bytes = fluid_step_bytes_per_cell(scheme)
     return FluidBenchResult(
         grid=tuple(cells),
         scheme=scheme,
@@ -81,11 +95,14 @@ def run_fluid_bench(
         ns_per_cell_step=best / n * 1e9,
         ns_per_cell_pressure_solve=solve_time / n * 1e9,
         ns_per_cell_rhs=rhs_time / n * 1e9,
-        bytes_per_cell=peak_rss_bytes() / n,
-        bytes_per_cell_above_runtime=(peak_rss_bytes() - runtime) / n,
+        bytes_per_cell=peak / n,
+        bytes_per_cell_above_runtime=(peak - runtime) / n,
         runtime_bytes=runtime,
         seconds_per_step=best,
         profile_ns_per_cell=parts,
+        bytes_per_cell_step_floor=float(floor_bytes),
+        floor_ns_per_cell_step=floor_ns_per_cell(floor_bytes, machine["triad_gb_s"]),
+        machine=machine,
     )
 
 

@@ -7,7 +7,9 @@ sphere overlaps its periodic image; those with centre below 1 mm are fixed (the 
 rule). The flow is the paper's fluid in a wall-bounded channel with a free-slip lid, started
 from a perturbed log-like profile. Reported: ns per marker per forcing sweep, the laden step
 and the single-phase step on the same grid (ns per cell per step) and the split of the
-laden step into fluid / IBM / DEM.
+laden step into fluid / IBM / DEM. The host's triad bandwidth and gather costs
+(:mod:`saltation_cli.bench.machine`) are measured beside, and the single-phase step is set
+against its bandwidth floor.
 """
 
 from __future__ import annotations
@@ -18,6 +20,11 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from saltation_cli.bed.sphere_file import read_sphere_file
+from saltation_cli.bench.machine import (
+    floor_ns_per_cell,
+    fluid_step_bytes_per_cell,
+    measure_machine,
+)
 from saltation_cli.config.resolve import load_case
 from saltation_cli.embedded import cases_dir
 
@@ -42,6 +49,9 @@ class IBMBenchResult:
     ratio: float
     split_ns_per_cell: dict = field(default_factory=dict)
     cells_near_spheres: float = 0.0
+    bytes_per_cell_step_floor: float = 0.0
+    floor_ns_per_cell_step: float = 0.0
+    machine: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -188,6 +198,8 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
     per_sweep = (timed(forcing(k), steps) - timed(forcing(0), steps)) / k
     n_cells = int(np.prod(CELLS))
     near = solid_fraction(grid, pos, 0.5 * dia + 1.5 * grid.spacing[0])[1:-1, 1:-1, 1:-1]
+    machine = measure_machine(threads).as_dict()
+    floor_bytes = fluid_step_bytes_per_cell(scheme)
     return IBMBenchResult(
         cells=CELLS,
         spheres=len(pos),
@@ -202,4 +214,7 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
         ratio=t_laden / t_single,
         split_ns_per_cell={k_: v / steps / n_cells * 1e9 for k_, v in parts.items()},
         cells_near_spheres=float((near > 0.0).mean()),
+        bytes_per_cell_step_floor=float(floor_bytes),
+        floor_ns_per_cell_step=floor_ns_per_cell(floor_bytes, machine["triad_gb_s"]),
+        machine=machine,
     )

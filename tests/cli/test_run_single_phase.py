@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from saltation_cli.cli import app
@@ -111,6 +112,20 @@ def test_bench_fluid_json():
     obj = json.loads(result.stdout)
     assert obj["grid"] == [16, 8, 8] and obj["threads"] == 1
     assert obj["ns_per_cell_step"] > 0 and obj["bytes_per_cell"] > 0
+    host = obj["machine"]
+    assert host["threads"] == 1 and host["triad_gb_s"] > 0
+    assert min(host["copy_ns"], host["indexed_ns"], host["random_ns"]) > 0
+    assert obj["bytes_per_cell_step_floor"] == 356
+    assert obj["floor_ns_per_cell_step"] == pytest.approx(356 / host["triad_gb_s"])
+
+
+def test_bench_fluid_prints_the_host_line():
+    result = runner.invoke(app, ["bench", "fluid", "--grid", "16x8x8", "--steps", "1"])
+    assert result.exit_code == 0, result.output
+    host = [line for line in result.stdout.splitlines() if line.startswith("host: ")]
+    assert len(host) == 1
+    assert "GB/s" in host[0] and "ns per element" in host[0]
+    assert "ns/cell/step (356 B/cell) -> measured" in host[0]
 
 
 def test_bench_bad_grid_is_bad_input():

@@ -88,3 +88,15 @@ def test_divergence_and_gradient_match_twins(kind):
         m = interior_mask(grid, c)
         change = (before[c] - vel[c])[1:-1, 1:-1, 1:-1][m]
         close(change, 0.5 * grad[c][m])
+
+
+@pytest.mark.parametrize("where", [(1, 1, 1), (4, 3, 2), (8, 6, 5)])
+def test_cfl_rate_is_nan_for_a_nan_anywhere(where):
+    grid, vel = make("periodic")
+    h = inv_h(grid)
+    uc = 0.5 * np.abs(vel[0][1:-1, 1:-1, 1:-1] + vel[0][:-2, 1:-1, 1:-1]) * h[0]
+    vc = 0.5 * np.abs(vel[1][1:-1, 1:-1, 1:-1] + vel[1][1:-1, :-2, 1:-1]) * h[1]
+    wc = 0.5 * np.abs(vel[2][1:-1, 1:-1, 1:-1] + vel[2][1:-1, 1:-1, :-2]) * h[2]
+    assert op.centre_cfl_rate(vel, h) == pytest.approx(float((uc + vc + wc).max()), rel=1e-14)
+    vel[(1, *where)] = np.nan
+    assert np.isnan(op.centre_cfl_rate(vel, h))

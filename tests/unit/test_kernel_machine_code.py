@@ -1,0 +1,106 @@
+"""The structured hot kernels compile to machine code without vector gathers or scatters.
+
+A loop that LLVM cannot prove to read consecutive addresses is vectorised with gathers
+(``vgatherqpd``) or left scalar; on hosts with slow gathers the first ran the fluid
+right-hand side 15x slower than plain loads. This holds the kernels to the structured form
+(constant offsets, loops from the literal first index) whatever the host's speed: the
+machine code is inspected, not timed. Each kernel is compiled afresh (cached code cannot
+be inspected) for the signatures a small run of the solver gave it.
+
+Not held here: the IBM interpolation/spreading and the DEM pair loop (indirect by nature),
+and the LES-to-DNS trilinear refinement, which runs once per run and reads its 1-D stencil
+tables per point.
+"""
+
+from __future__ import annotations
+
+import re
+
+import llvmlite.binding
+import numba
+import numpy as np
+import pytest
+
+from saltation_cli.fluid.les import get_closure
+from saltation_cli.fluid.navier_stokes import FluidSolver
+from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC, StaggeredGrid
+from saltation_cli.kernels import operators as op
+from saltation_cli.kernels import sgs, tridiagonal
+from saltation_cli.state import FlowState
+
+GATHER = re.compile(r"\bv(p?gather|p?scatter)\w*")
+
+
+def _run_the_solver() -> None:
+    """One AB2, one RK3 and one LES step of a small open channel: every kernel compiled."""
+    faces = (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC)
+    grid = StaggeredGrid((8, 6, 8), (1.0, 0.5, 1.0), faces)
+    for scheme, closure in (("ab2", None), ("rk3", None), ("ab2", "wale"), ("ab2", "smagorinsky")):
+        solver = FluidSolver(
+            grid,
+            1e-3,
+            body_force=(1.0, 0.0, 0.0),
+            scheme=scheme,
+            closure=get_closure(closure) if closure else None,
+            u_tau=0.05,
+        )
+        state = FlowState.zeros(grid)
+        state.vel[:] = np.random.default_rng(0).standard_normal(state.vel.shape) * 0.01
+        solver.project(state.vel, 1.0)
+        solver.step(state, 1e-3)
+        solver.stable_dt(state.vel, 0.5, 0.5)
+
+
+STRUCTURED = {
+    **{f"momentum_rhs[{c}]": k for c, k in enumerate(op._RHS)},
+    **{f"momentum_rhs_les[{c}]": k for c, k in enumerate(op._RHS_LES)},
+    "divergence_f2c": op.divergence_f2c,
+    "subtract_gradient_c2f": op.subtract_gradient_c2f,
+    "axpy_update": op.axpy_update,
+    "combine_pressure": op.combine_pressure,
+    "centre_cfl_rate": op.centre_cfl_rate,
+    "wale_kernel": sgs.wale_kernel,
+    "smagorinsky_kernel": sgs.smagorinsky_kernel,
+    "unit_tridiagonal_solve": tridiagonal.unit_tridiagonal_solve,
+}
+
+
+def machine_code_gathers(kernel) -> dict[str, int]:
+    """Gather/scatter instructions per compiled signature of a fresh copy of ``kernel``."""
+    options = {k: v for k, v in kernel.targetoptions.items() if k not in ("cache", "nopython")}
+    fresh = numba.njit(**options)(kernel.py_func)
+    counts = {}
+    for sig in kernel.signatures:
+        fresh.compile(sig)
+        counts[str(sig)] = len(GATHER.findall(fresh.inspect_asm(sig)))
+    return counts
+
+
+@pytest.fixture(scope="module")
+def solver_signatures():
+    _run_the_solver()
+
+
+@pytest.mark.parametrize("name", STRUCTURED)
+def test_structured_kernel_has_no_gathers(name, solver_signatures):
+    kernel = STRUCTURED[name]
+    assert kernel.signatures, f"{name} was not compiled by the solver run"
+    counts = machine_code_gathers(kernel)
+    assert all(n == 0 for n in counts.values()), f"{name}: gathers/scatters {counts}"
+
+
+def test_the_check_sees_a_gather():
+    """The pattern the check looks for is what LLVM emits for an indexed read."""
+
+    @numba.njit(parallel=True)
+    def indexed(x, idx, out):  # pragma: no cover - compiled
+        for i in numba.prange(idx.shape[0]):
+            out[i] = x[idx[i]]
+
+    x = np.zeros(64)
+    indexed(x, np.arange(64), np.zeros(64))
+    asm = indexed.inspect_asm(indexed.signatures[0])
+    features = llvmlite.binding.get_host_cpu_features()
+    if not features.get("avx512f", False):
+        pytest.skip("LLVM's cost model emits gathers for this loop on AVX-512 hosts only")
+    assert GATHER.search(asm), "an indexed read compiled to no gather on an AVX2 host"
