@@ -310,10 +310,13 @@ def contact_loads(
     return overflow.sum()
 
 
-@njit(cache=True, parallel=True)
+# kick, drift, predict and the neighbour lists are serial: a few flops per sphere, where a
+# parallel loop costs more to start (each of the tens of sub-steps per fluid step) than it
+# saves, and three times longer to compile; contact_loads, the DEM's cost, stays parallel.
+@njit(cache=True)
 def kick(vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed, h):
     """v += h (F + F_ext) / m, omega += h (T + T_ext) / I for mobile spheres."""
-    for i in prange(vel.shape[0]):
+    for i in range(vel.shape[0]):
         if not fixed[i]:
             im = h / mass[i]
             ii = h / inertia[i]
@@ -322,13 +325,13 @@ def kick(vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed,
                 omega[i, d] += ii * (torque[i, d] + ext_torque[i, d])
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def drift(pos, quat, vel, omega, fixed, lengths, periodic, dt, moved):
     """x += dt v (wrapped on periodic axes); q <- q (x) exp(dt omega / 2); track motion.
 
     ``moved`` accumulates each sphere's displacement since the last neighbour build.
     """
-    for i in prange(pos.shape[0]):
+    for i in range(pos.shape[0]):
         if not fixed[i]:
             d2 = 0.0
             for d in range(3):
@@ -363,13 +366,13 @@ def drift(pos, quat, vel, omega, fixed, lengths, periodic, dt, moved):
                 )
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def predict(
     vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed, h, vel_out, omega_out
 ):
     """Full-step velocities extrapolated from the half step, for velocity-dependent loads:
     v(t + h) ~ v(t + h/2) + h/2 a(t); fixed spheres keep theirs (zero)."""
-    for i in prange(vel.shape[0]):
+    for i in range(vel.shape[0]):
         if fixed[i]:
             for d in range(3):
                 vel_out[i, d] = vel[i, d]
@@ -445,7 +448,8 @@ def substeps(
             worst = build_neighbour_list(
                 pos, radius, fixed, lengths, periodic, skin, nbr, nbr_count
             )
-            moved[:] = 0.0
+            for i in range(moved.shape[0]):
+                moved[i] = 0.0
             if worst > cap:
                 return -1
         # damping and friction see the velocity at the end of the step, extrapolated
@@ -498,6 +502,16 @@ def substeps(
         a_s, b_s = b_s, a_s
         kick(vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed, 0.5 * h)
     if n_sub % 2 == 1:  # the newest history sits in the caller's b buffers
-        b_p[...] = a_p
-        b_s[...] = a_s
+        _copy_history(a_p, a_s, b_p, b_s)
     return 0
+
+
+@njit(cache=True)
+def _copy_history(src_p, src_s, dst_p, dst_s):
+    """dst_p[...] = src_p and dst_s[...] = src_s as loops (a broadcasting assignment
+    would compile numba's shape-mismatch error formatting, seconds on a first run)."""
+    for i in range(src_p.shape[0]):
+        for k in range(src_p.shape[1]):
+            dst_p[i, k] = src_p[i, k]
+            for d in range(3):
+                dst_s[i, k, d] = src_s[i, k, d]

@@ -8,7 +8,7 @@ that force sums run in the same order whenever the list is rebuilt.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 
 @njit(cache=True, inline="always")
@@ -43,7 +43,7 @@ def _cell_of(x, size, n, length, periodic):
     return c
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def build_neighbour_list(pos, radius, fixed, lengths, periodic, skin, nbr, nbr_count):
     """Fill ``nbr[i, :nbr_count[i]]`` for every mobile sphere; return the largest count.
 
@@ -71,7 +71,7 @@ def build_neighbour_list(pos, radius, fixed, lengths, periodic, skin, nbr, nbr_c
         head[cell] = i
     cap = nbr.shape[1]
     worst = 0
-    for i in prange(n):
+    for i in range(n):
         nbr_count[i] = 0
         if not fixed[i]:
             ax = np.empty(3, np.int64)
