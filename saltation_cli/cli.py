@@ -196,9 +196,10 @@ def _drive(rc, run_dir, threads: int, resume, locked: bool = False) -> None:
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     progress = console.run_progress(rc.scales.big_t)
     try:
+        pipeline = Pipeline(rc, run_dir, threads, progress, stop, progress.compiling)
         run_dir.manifest["status"] = "running"
         run_dir.write_manifest()
-        Pipeline(rc, run_dir, threads, progress, stop).run(resume)
+        pipeline.run(resume)
     except Interrupted as exc:
         run_dir.manifest["status"] = "interrupted"
         run_dir.write_manifest()
@@ -222,7 +223,11 @@ def _drive(rc, run_dir, threads: int, resume, locked: bool = False) -> None:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         run_dir.unlock()
-    console.err.print(f"[green]finished[/]: {run_dir.path}")
+    compiled = pipeline.compile_time.seconds
+    note = ""
+    if compiled >= 1.0:
+        note = f" (numba kernels compiled in {compiled:.0f} s; later runs load them from the cache)"
+    console.err.print(f"[green]finished[/]: {run_dir.path}{note}")
 
 
 @app.command()

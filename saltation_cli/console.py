@@ -138,6 +138,9 @@ def _prod(v: list[int]) -> int:
     return n
 
 
+COMPILING = "compiling numba kernels (first run only)…"
+
+
 class ProgressLines:
     """Progress of a long run as plain lines, at most one every ``interval`` seconds.
 
@@ -145,6 +148,7 @@ class ProgressLines:
     of the last diagnostics sample and, with spheres, how many are moving (faster than a
     tenth of the friction velocity). Called as ``(label, n, t, dt, cfl, t0, t_end,
     extras)``, ``extras`` a callable returning ``{"divergence": ..., "moving": ...}``.
+    :meth:`compiling` says when numba compiles kernels (a first run on a fresh install).
     """
 
     def __init__(self, big_t: float | None, interval: float = 2.0, console: Console = err):
@@ -158,6 +162,7 @@ class ProgressLines:
         self._phase = None
         self._phase_wall = self._last
         self._phase_n0 = 0
+        self._compile_label = None  # the phase whose compilation was announced
 
     def line(self, label, n, t, dt, cfl, t0, t_end, extras=None) -> str:
         now = self._clock()
@@ -192,6 +197,13 @@ class ProgressLines:
         self._last = now
         self.console.print(self.line(label, n, t, dt, cfl, t0, t_end, extras))
 
+    def compiling(self, label: str, active: bool, seconds: float) -> None:
+        """numba started (``active``) or ended compiling kernels in phase ``label``,
+        ``seconds`` so far in the phase: one line per phase, at its first compilation."""
+        if active and label != self._compile_label:
+            self._compile_label = label
+            self.console.print(f"[cyan]{label}[/] {COMPILING}")
+
     def close(self) -> None:
         """Nothing to tidy for plain lines."""
 
@@ -207,18 +219,42 @@ class LiveProgress(ProgressLines):
         self._live = Live("", console=console, refresh_per_second=4, transient=False)
         self._live.start()
         self._text = ""
+        self._text_label = None  # the phase of the progress line in _text
+        self._status = False  # whether the live line is a compilation status
+
+    def _keep_last_line(self, label) -> None:
+        """Print the finished phase's last progress line before ``label``'s replaces it."""
+        from rich.text import Text
+
+        if self._text and not self._status and self._text_label != label:
+            self.console.print(Text.from_markup(self._text))
+            self._text = ""
 
     def __call__(self, label, n, t, dt, cfl, t0, t_end, extras=None) -> None:
         from rich.text import Text
 
-        if self._phase_change(label, n) and self._text:
-            self.console.print(Text.from_markup(self._text))  # the finished phase's last line
+        self._phase_change(label, n)
+        self._keep_last_line(label)
         now = self._clock()
         if now - self._last < self.interval and t < t_end:
             return
         self._last = now
         self._text = self.line(label, n, t, dt, cfl, t0, t_end, extras)
+        self._text_label, self._status = label, False
         self._live.update(Text.from_markup(self._text))
+
+    def compiling(self, label: str, active: bool, seconds: float) -> None:
+        """The live line says that numba compiles (``active``) or has compiled kernels in
+        phase ``label`` (``seconds`` so far in it) until the phase's next progress line."""
+        from rich.text import Text
+
+        self._keep_last_line(label)
+        if active:
+            text = f"[cyan]{label}[/] {COMPILING} {seconds:.0f} s"
+        else:
+            text = f"[cyan]{label}[/] compiled numba kernels: {seconds:.0f} s"
+        self._text, self._text_label, self._status = text, label, True
+        self._live.update(Text.from_markup(text))
 
     def close(self) -> None:
         self._live.stop()

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from saltation_cli.bed.sphere_file import SphereSet
+from saltation_cli.compile_time import CompileRecorder
 from saltation_cli.config.resolve import ResolvedCase
 from saltation_cli.fluid.diagnostics import diagnose, kinetic_energy
 from saltation_cli.io.checkpoint import prune, write_checkpoint
@@ -51,6 +52,9 @@ class Interrupted(RuntimeError):
 # callable giving {"divergence": last diagnostics' relative divergence or None, "moving":
 # mobile spheres faster than u_tau / 10, or None without spheres})
 ProgressFn = Callable[[str, int, float, float, float, float, float, Callable], None]
+# (phase label, compiling: True when a numba compilation starts, False when it ends,
+# seconds compiled in the phase so far)
+CompileStatusFn = Callable[[str, bool, float], None]
 
 # files the run appends to: a checkpoint records their sizes, a restart cuts them back
 APPENDED = ("diagnostics.csv", "particles.csv")
@@ -76,6 +80,16 @@ class Pipeline:
     rc : the resolved case; run : the run directory; threads : numba threads.
     progress : called after every step (see ``ProgressFn``).
     stop : a :class:`StopRequest` polled after every step.
+    compile_status : called when numba starts and ends compiling kernels (see
+        ``CompileStatusFn``); the first run on a fresh install compiles them all.
+
+    Attributes
+    ----------
+    compile_time : the :class:`~saltation_cli.compile_time.CompileRecorder` of the run
+        (installed while :meth:`run` runs). Each phase's entry in the manifest gets the
+        seconds numba spent compiling in it, model set-up included (``compile_seconds``),
+        and the function signatures it compiled, numba's own helpers included
+        (``numba_compilations``); the manifest's ``compile_seconds`` is their sum.
     """
 
     def __init__(
@@ -85,6 +99,7 @@ class Pipeline:
         threads: int,
         progress: ProgressFn | None = None,
         stop: StopRequest | None = None,
+        compile_status: CompileStatusFn | None = None,
     ) -> None:
         self.rc = rc
         self.run_dir = run
@@ -96,6 +111,10 @@ class Pipeline:
         self.uses_les = any(getattr(p, "les", False) for p in rc.case.phases)
         self.profiles: PlaneProfiles | None = None
         self.grains: GrainStatistics | None = None
+        self.compile_status = compile_status
+        self.compile_time = CompileRecorder(self._compiling)
+        self._label = ""
+        self._compile_mark = self.compile_time.mark()
 
     # -- the loop ---------------------------------------------------------------------
     def run(self, resume: tuple[dict, dict] | None = None) -> FluidModel | None:
@@ -104,8 +123,9 @@ class Pipeline:
         first, within = 0, None
         if resume is not None:
             first, within = self._restore(*resume)
-        for i in range(first, len(phases)):
-            self._phase(i, phases[i], within if i == first else None)
+        with self.compile_time:
+            for i in range(first, len(phases)):
+                self._phase(i, phases[i], within if i == first else None)
         self.run_dir.manifest["status"] = "finished"
         self.run_dir.write_manifest()
         return self.model
@@ -116,6 +136,7 @@ class Pipeline:
         wall0 = time.perf_counter()
         started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         self.run_dir.log(f"phase {label}: {'continued' if within else 'started'}")
+        self._label, self._compile_mark = label, self.compile_time.mark()
         entry = {"index": i, "kind": kind, "name": phase.name, "start": started}
         if kind == "bed":
             self._bed(i)
@@ -125,13 +146,24 @@ class Pipeline:
             entry |= self._timed(i, phase, label, within)
         entry["end"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         entry.setdefault("wall_seconds", time.perf_counter() - wall0)
+        seconds, compiled = self.compile_time.since(self._compile_mark)
+        entry["compile_seconds"] = seconds
+        entry["numba_compilations"] = compiled
         if isinstance(self.model, ParticleFluidModel):
             p = self.model.particles
             entry["mobile_spheres"] = int((~p.fixed).sum())
-        self.run_dir.manifest["phases"].append(entry)
+        manifest = self.run_dir.manifest
+        manifest["phases"].append(entry)
+        manifest["compile_seconds"] = sum(e.get("compile_seconds", 0.0) for e in manifest["phases"])
         self.run_dir.write_manifest()
         self._checkpoint(i, done=True)
-        self.run_dir.log(f"phase {label}: done in {entry['wall_seconds']:.1f} s")
+        compiling = f"; numba compiled kernels for {seconds:.1f} s" if compiled else ""
+        self.run_dir.log(f"phase {label}: done in {entry['wall_seconds']:.1f} s{compiling}")
+
+    def _compiling(self, active: bool, seconds: float) -> None:
+        """The recorder's status callback: tell ``compile_status`` with the phase label."""
+        if self.compile_status is not None:
+            self.compile_status(self._label, active, seconds - self._compile_mark[0])
 
     # -- bed and interpolation ----------------------------------------------------------
     def _bed(self, i: int) -> None:

@@ -54,6 +54,9 @@ def test_run_writes_the_run_directory(make_case, tmp_path):
     assert manifest["status"] == "finished" and manifest["case"] == "lam"
     (phase,) = manifest["phases"]
     assert phase["end_time"] == 0.002 and phase["steps"] > 0
+    # numba's compilation in the phase (none when the kernels come from the cache)
+    assert phase["compile_seconds"] >= 0.0 and phase["numba_compilations"] >= 0
+    assert manifest["compile_seconds"] == phase["compile_seconds"]
     rows = list(csv.DictReader(open(out / "diagnostics.csv")))
     assert len(rows) == phase["steps"] // 5
     # started on the exact laminar profile: the wall stress is f h throughout (u_tau^2)

@@ -24,6 +24,7 @@ import pytest
 from typer.testing import CliRunner
 
 from saltation_cli.cli import app
+from saltation_cli.compile_time import dispatcher_signatures
 from saltation_cli.config.resolve import load_case
 from saltation_cli.io.checkpoint import list_checkpoints, newest_valid, read_checkpoint
 from saltation_cli.io.run_directory import RunDirectory, physics_hash
@@ -153,7 +154,13 @@ def final_arrays(model) -> dict[str, np.ndarray]:
 
 
 @pytest.fixture(scope="module")
-def reference(generator_case, tmp_path_factory):
+def signatures_before():
+    """The numba signatures of the package's kernels before the reference run."""
+    return dispatcher_signatures()
+
+
+@pytest.fixture(scope="module")
+def reference(generator_case, tmp_path_factory, signatures_before):
     """The uninterrupted run (bed generated): final arrays, run directory, step labels."""
     rc, run = new_run(generator_case, tmp_path_factory.mktemp("ref") / "run")
     labels = []
@@ -315,6 +322,32 @@ def test_the_run_directory_holds_fields_and_particles_paraview_reads(reference):
                 assert f[dataset].shape == tuple(int(v) for v in item.get("Dimensions").split())
     assert (ref_path / "particles" / "bed.xdmf").exists()
     assert list((ref_path / "particles").glob("particles_*.xdmf"))
+
+
+# compiled for an int64 and for the literal 0 (``spread_stencils`` passes both);
+# saltation_cli/kernels/ibm.py is being rewritten: take it out of here with that
+TWO_SIGNATURES = {"saltation_cli.kernels.ibm._spread_stencil_run"}
+
+
+def test_every_kernel_compiles_one_signature_and_the_manifest_has_the_compile_time(
+    reference, signatures_before
+):
+    """Consistent argument types (int64 scalars, C-contiguous float64 arrays) at the call
+    sites: no kernel gets a second signature from the run of every phase kind (nor from
+    the restarts run before this test), which would be a second compilation."""
+    _, ref_path, _ = reference
+    after = dispatcher_signatures()
+    assert after["saltation_cli.kernels.dem.contact_loads"]  # the run's kernels are seen
+    added = {
+        name: sigs - signatures_before.get(name, set())
+        for name, sigs in after.items()
+        if name not in TWO_SIGNATURES
+    }
+    assert {name: sigs for name, sigs in added.items() if len(sigs) > 1} == {}
+    manifest = json.loads((ref_path / "manifest.json").read_text())
+    phases = manifest["phases"]
+    assert all(p["compile_seconds"] >= 0.0 and p["numba_compilations"] >= 0 for p in phases)
+    assert manifest["compile_seconds"] == pytest.approx(sum(p["compile_seconds"] for p in phases))
 
 
 # -- bad input on restart ------------------------------------------------------------------
