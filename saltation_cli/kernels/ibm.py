@@ -579,6 +579,33 @@ def stencil_slabs(markers, inv_h, kernel_id, periodic, lengths, n_stored_x, orde
     return nslab
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _fast_roma3(idx, cnt, p):
+    """True if marker p has full 3-point rows everywhere and consecutive z-indices in both
+    z rows (no periodic wrap along z): the unrolled paths of the fused kernels apply."""
+    return (
+        (cnt[p, 0] == 3) & (cnt[p, 1] == 3) & (cnt[p, 2] == 3) & (cnt[p, 3] == 3)
+        & (cnt[p, 4] == 3) & (cnt[p, 5] == 3)
+        & (idx[p, 4, 2] == idx[p, 4, 0] + 2) & (idx[p, 5, 2] == idx[p, 5, 0] + 2)
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _interpolate_rows(flat, base, sx, sy, idx, wts, cnt, p, rx, ry, rz):
+    """sum over the rows rx, ry, rz of marker p of ``wts wts wts flat[base + i sx + j sy + k]``
+    (any row lengths, wrapped indices); the order of :func:`_interpolate_run`."""
+    acc = 0.0
+    for a in range(cnt[p, rx]):
+        oa = base + idx[p, rx, a] * sx
+        wa = wts[p, rx, a]
+        for b in range(cnt[p, ry]):
+            o = oa + idx[p, ry, b] * sy
+            wab = wa * wts[p, ry, b]
+            for q in range(cnt[p, rz]):
+                acc += wab * wts[p, rz, q] * flat[o + idx[p, rz, q]]
+    return acc
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max):
     """All three components at every marker in one pass, and the direct-forcing update.
@@ -588,37 +615,125 @@ def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max):
     ``chunk_max`` (ceil(M / _CHUNK),) receives the max Euclidean slip of each chunk of
     markers (the caller takes the max: independent of the thread count). Markers sorted
     by cell (as :class:`~saltation_cli.particles.coupling.ImmersedSpheres` keeps them) make
-    it several times faster (cache)."""
+    it several times faster (cache).
+
+    The field is read through its flat view with unsigned offsets (no negative-index
+    wraparound per load). A marker with full 3-point rows and no z wrap
+    (:func:`_fast_roma3`: all but a few markers of the 3-point kernel) takes an unrolled
+    path that forms the three components' sums side by side, each over z-contiguous rows;
+    each sum keeps the terms and the order of the general loop, so the result is the same
+    to the bit.
+    """
     nm = target.shape[0]
+    flat = vel.reshape(-1)
+    sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
+    sx = np.uint64(vel.shape[2] * vel.shape[3])
+    sy = np.uint64(vel.shape[3])
+    one = np.uint64(1)
+    two = np.uint64(2)
+    sc2 = sc + sc
     for t in prange((nm + _CHUNK - 1) // _CHUNK):
         j0 = t * _CHUNK
         j1 = min(nm, j0 + _CHUNK)
         smax = 0.0
         for p in range(j0, j1):
-            ss = 0.0
-            for c in range(3):
-                rx = 0 if c == 0 else 1
-                ry = 2 if c == 1 else 3
-                rz = 4 if c == 2 else 5
-                nx = cnt[p, rx]
-                ny = cnt[p, ry]
-                nz = cnt[p, rz]
-                acc = 0.0
-                for a in range(nx):
-                    i = idx[p, rx, a]
-                    wa = wts[p, rx, a]
-                    for b in range(ny):
-                        j = idx[p, ry, b]
-                        wab = wa * wts[p, ry, b]
-                        for q in range(nz):
-                            acc += wab * wts[p, rz, q] * vel[c, i, j, idx[p, rz, q]]
-                d = target[p, c] - acc
-                force[p, c] = d * inv_dt
-                ss += d * d
-            ss = math.sqrt(ss)
+            if _fast_roma3(idx, cnt, p):
+                # component 0: rows (0, 3, 5), 1: (1, 2, 5), 2: (1, 3, 4)
+                kf = np.uint64(idx[p, 4, 0])
+                kc = np.uint64(idx[p, 5, 0])
+                zf0, zf1, zf2 = wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2]
+                zc0, zc1, zc2 = wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2]
+                u0 = 0.0
+                u1 = 0.0
+                u2 = 0.0
+                for a in range(3):
+                    oxf = idx[p, 0, a] * sx
+                    oxc = idx[p, 1, a] * sx
+                    wxf = wts[p, 0, a]
+                    wxc = wts[p, 1, a]
+                    for b in range(3):
+                        oyf = idx[p, 2, b] * sy
+                        oyc = idx[p, 3, b] * sy
+                        o0 = oxf + oyc + kc
+                        o1 = sc + oxc + oyf + kc
+                        o2 = sc2 + oxc + oyc + kf
+                        w0 = wxf * wts[p, 3, b]
+                        w1 = wxc * wts[p, 2, b]
+                        w2 = wxc * wts[p, 3, b]
+                        u0 += w0 * zc0 * flat[o0]
+                        u1 += w1 * zc0 * flat[o1]
+                        u2 += w2 * zf0 * flat[o2]
+                        u0 += w0 * zc1 * flat[o0 + one]
+                        u1 += w1 * zc1 * flat[o1 + one]
+                        u2 += w2 * zf1 * flat[o2 + one]
+                        u0 += w0 * zc2 * flat[o0 + two]
+                        u1 += w1 * zc2 * flat[o1 + two]
+                        u2 += w2 * zf2 * flat[o2 + two]
+            else:
+                u0 = _interpolate_rows(flat, np.uint64(0), sx, sy, idx, wts, cnt, p, 0, 3, 5)
+                u1 = _interpolate_rows(flat, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5)
+                u2 = _interpolate_rows(flat, sc2, sx, sy, idx, wts, cnt, p, 1, 3, 4)
+            d0 = target[p, 0] - u0
+            d1 = target[p, 1] - u1
+            d2 = target[p, 2] - u2
+            force[p, 0] = d0 * inv_dt
+            force[p, 1] = d1 * inv_dt
+            force[p, 2] = d2 * inv_dt
+            ss = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             if not (ss <= smax):  # nan propagates
                 smax = ss
         chunk_max[t] = smax
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _spread_rows(flat, base, sx, sy, idx, wts, cnt, p, rx, ry, rz, f):
+    """``flat[base + i sx + j sy + k] += f wts wts wts`` over the rows rx, ry, rz of marker p
+    (any row lengths, wrapped indices)."""
+    for a in range(cnt[p, rx]):
+        oa = base + idx[p, rx, a] * sx
+        wa = wts[p, rx, a]
+        for b in range(cnt[p, ry]):
+            o = oa + idx[p, ry, b] * sy
+            fab = f * wa * wts[p, ry, b]
+            for q in range(cnt[p, rz]):
+                flat[o + idx[p, rz, q]] += fab * wts[p, rz, q]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _spread_roma3(flat, sc, sx, sy, idx, wts, p, f0, f1, f2):
+    """:func:`_spread_rows` of the three components (rows (0, 3, 5), (1, 2, 5), (1, 3, 4))
+    for a marker of :func:`_fast_roma3`, unrolled; the same products in the same order
+    per grid point."""
+    one = np.uint64(1)
+    two = np.uint64(2)
+    kf = np.uint64(idx[p, 4, 0])
+    kc = np.uint64(idx[p, 5, 0])
+    zf0, zf1, zf2 = wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2]
+    zc0, zc1, zc2 = wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2]
+    for a in range(3):
+        oxf = idx[p, 0, a] * sx
+        oxc = sc + idx[p, 1, a] * sx
+        g0 = f0 * wts[p, 0, a]
+        g1 = f1 * wts[p, 1, a]
+        g2 = f2 * wts[p, 1, a]
+        for b in range(3):
+            oyf = idx[p, 2, b] * sy
+            oyc = idx[p, 3, b] * sy
+            o0 = oxf + oyc + kc
+            o1 = oxc + oyf + kc
+            o2 = sc + oxc + oyc + kf
+            h0 = g0 * wts[p, 3, b]
+            h1 = g1 * wts[p, 2, b]
+            h2 = g2 * wts[p, 3, b]
+            flat[o0] += h0 * zc0
+            flat[o0 + one] += h0 * zc1
+            flat[o0 + two] += h0 * zc2
+            flat[o1] += h1 * zc0
+            flat[o1 + one] += h1 * zc1
+            flat[o1 + two] += h1 * zc2
+            flat[o2] += h2 * zf0
+            flat[o2 + one] += h2 * zf1
+            flat[o2 + two] += h2 * zf2
 
 
 @njit(cache=True, error_model="numpy")
@@ -626,33 +741,42 @@ def _spread_stencil_run(
     force, weights, dt, idx, wts, cnt, inv_vol, vel, force_out, with_out, total, order, j0, j1
 ):
     """Spread the markers order[j0..j1-1] of all three components, one after the other;
-    ``total`` += force (the markers' sums over the sweeps)."""
+    ``total`` += force (the markers' sums over the sweeps). Through the flat views with
+    unsigned offsets, unrolled for the markers of :func:`_fast_roma3`."""
+    flat = vel.reshape(-1)
+    flat_out = force_out.reshape(-1)
+    sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
+    sx = np.uint64(vel.shape[2] * vel.shape[3])
+    sy = np.uint64(vel.shape[3])
+    zero = np.uint64(0)
+    sc2 = sc + sc
     for j in range(j0, j1):
         p = order[j]
-        for c in range(3):
-            rx = 0 if c == 0 else 1
-            ry = 2 if c == 1 else 3
-            rz = 4 if c == 2 else 5
-            nx = cnt[p, rx]
-            ny = cnt[p, ry]
-            nz = cnt[p, rz]
-            fc = force[p, c]
-            total[p, c] += fc
-            fv = (fc * dt) * weights[p] * inv_vol  # u_c += dt f_c
-            fo = fc * weights[p] * inv_vol
-            for a in range(nx):
-                i = idx[p, rx, a]
-                wa = wts[p, rx, a]
-                for b in range(ny):
-                    jj = idx[p, ry, b]
-                    wb = wts[p, ry, b]
-                    fab = fv * wa * wb
-                    for q in range(nz):
-                        vel[c, i, jj, idx[p, rz, q]] += fab * wts[p, rz, q]
-                    if with_out:
-                        gab = fo * wa * wb
-                        for q in range(nz):
-                            force_out[c, i, jj, idx[p, rz, q]] += gab * wts[p, rz, q]
+        f0 = force[p, 0]
+        f1 = force[p, 1]
+        f2 = force[p, 2]
+        total[p, 0] += f0
+        total[p, 1] += f1
+        total[p, 2] += f2
+        wv = weights[p]
+        v0 = (f0 * dt) * wv * inv_vol  # u_c += dt f_c
+        v1 = (f1 * dt) * wv * inv_vol
+        v2 = (f2 * dt) * wv * inv_vol
+        if _fast_roma3(idx, cnt, p):
+            _spread_roma3(flat, sc, sx, sy, idx, wts, p, v0, v1, v2)
+            if with_out:
+                _spread_roma3(
+                    flat_out, sc, sx, sy, idx, wts, p, f0 * wv * inv_vol, f1 * wv * inv_vol,
+                    f2 * wv * inv_vol,
+                )  # fmt: skip
+        else:
+            _spread_rows(flat, zero, sx, sy, idx, wts, cnt, p, 0, 3, 5, v0)
+            _spread_rows(flat, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5, v1)
+            _spread_rows(flat, sc2, sx, sy, idx, wts, cnt, p, 1, 3, 4, v2)
+            if with_out:
+                _spread_rows(flat_out, zero, sx, sy, idx, wts, cnt, p, 0, 3, 5, f0 * wv * inv_vol)
+                _spread_rows(flat_out, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5, f1 * wv * inv_vol)
+                _spread_rows(flat_out, sc2, sx, sy, idx, wts, cnt, p, 1, 3, 4, f2 * wv * inv_vol)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
