@@ -36,8 +36,13 @@ def marker_loads(marker_force, weights, offsets, owner, force, torque):
 @njit(cache=True, inline="always")
 def _unknown(i, n, periodic):
     """The stored unknown 1..n of (unwrapped) index i, or -1 off a wall axis."""
-    if periodic:
-        return (i - 1) % n + 1
+    if periodic:  # (i - 1) mod n + 1 without an integer division (i is within a box of n)
+        m = i - 1
+        while m < 0:
+            m += n
+        while m >= n:
+            m -= n
+        return m + 1
     return i if 1 <= i <= n else -1
 
 
@@ -116,9 +121,22 @@ def inner_integrals(vel, spheres, centres, radii, h, periodic, linear, angular):
                     q10, q11 = exp_ * exp_ + eym * eym, exp_ * exp_ + eyp * eyp
                     lo00 = lo01 = lo10 = lo11 = 0.0
                     hi00 = hi01 = hi10 = hi11 = 0.0
+                    # the faces ka..kb lie inside by a cell's margin (alpha = 1 by the
+                    # test below too): summed in a loop without tests, in the same order
+                    ka, kb = k1 + 1, k1
+                    if rho2 < ri2:
+                        zi = math.sqrt(ri2 - rho2)
+                        ka = max(k0, math.floor((cz - zi) / h[2] + s2) + 2)
+                        kb = min(k1, math.floor((cz + zi) / h[2] + s2) - 1)
+                        if not periodic[2]:
+                            ka, kb = max(ka, 1), min(kb, n[2])
+                        if ka > kb:
+                            ka = k1 + 1  # none
                     cached = k0 - 2  # the face whose upper corners are in hi**
                     kk = _unknown(k0, n[2], periodic[2]) - 1  # stepped, not divided
-                    for k in range(k0, k1 + 1):
+                    k = k0 - 1
+                    while k < k1:
+                        k += 1
                         kk += 1
                         if periodic[2]:
                             if kk > n[2]:
@@ -127,6 +145,33 @@ def inner_integrals(vel, spheres, centres, radii, h, periodic, linear, angular):
                             continue
                         else:
                             kk = k
+                        if k == ka:
+                            while True:
+                                z = (k - s2) * h[2]
+                                rz = z - cz
+                                u = 1.0 * vel[c, ii, jj, kk] * dvol
+                                if c == 0:
+                                    lx += u
+                                    ay += rz * u
+                                    az -= ry * u
+                                elif c == 1:
+                                    ly += u
+                                    az += rx * u
+                                    ax -= rz * u
+                                else:
+                                    lz += u
+                                    ax += ry * u
+                                    ay -= rx * u
+                                if k == kb:
+                                    break
+                                k += 1
+                                kk += 1
+                                if periodic[2]:
+                                    if kk > n[2]:
+                                        kk = 1
+                                else:
+                                    kk = k
+                            continue
                         z = (k - s2) * h[2]
                         rz = z - cz
                         d2 = rho2 + rz * rz
