@@ -541,40 +541,72 @@ def refresh_markers(
                 )  # fmt: skip
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
+def _row_cell(x, inv_h_a, ncell):
+    """floor(x / h) clipped to 0..ncell-1 (0 for a non-finite x): a sort key only."""
+    q = x * inv_h_a
+    if not (q >= 0.0):  # negative or nan
+        return 0
+    if q >= ncell - 1:
+        return ncell - 1
+    return int(q)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
 def stencil_slabs(markers, inv_h, kernel_id, periodic, lengths, n_stored_x, order, start):
-    """Stable counting sort of the markers by x base cell (:func:`marker_cell`, centre
-    staggering), hence by x-slab of the fused spreading; returns nslab.
+    """Sort of the markers by x-slab of the fused spreading (the slab of the x base cell of
+    :func:`marker_cell`, centre staggering), within a slab by cell ``floor(x / h)`` (x,
+    then y, then z); returns nslab.
 
     ``order`` (M,) receives the markers slab by slab (the processing order of the fused
-    kernels: neighbours in x follow each other), ``start`` (at least nslab + 1) the slab
-    offsets; nslab < 2 means: spread serially in the marker order (``order`` is then
-    the identity)."""
+    kernels: a sweep over the cells, fixed and moving markers together, so that markers
+    with the same centre stencils follow each other and the grid rows they share stay in
+    cache), ``start`` (at least nslab + 1) the slab offsets; nslab < 2 means: spread
+    serially (one slab of all markers, in this order too). Two stable counting sorts, by
+    (y, z) cell and then by (slab, x cell): the order is unique, whatever the thread count
+    (the keys are computed in parallel, the counting is serial).
+    """
     nm = markers.shape[0]
     nslab, span = slab_layout(n_stored_x, periodic[0], kernel_id)
     if nslab < 2:
-        for p in range(nm):
-            order[p] = p
-        start[0] = 0
-        start[1] = nm
-        return 1
-    # sorted by base cell (finer than the slabs: the markers of a slab in x order, for the
-    # cache), stable
-    cell = np.empty(nm, np.int64)
-    count = np.zeros(span + 1, np.int64)
-    for p in range(nm):
-        k = marker_cell(markers[p, 0], 0.5, inv_h[0], periodic[0], lengths[0], span)
-        cell[p] = k
-        count[k + 1] += 1
+        nslab = 1
+    ny = int(lengths[1] * inv_h[1]) + 2
+    nz = int(lengths[2] * inv_h[2]) + 2
+    nx = span + 2  # x cells 0..span+1 (a base cell k covers the x cells k and k + 1)
+    slab_base = np.empty(span, np.int64)  # slab s holds the base cells k * nslab // span == s
     for k in range(span):
-        count[k + 1] += count[k]
-    for s in range(nslab + 1):
-        start[s] = nm
-    for k in range(span - 1, -1, -1):  # the first cell of each slab gives its start
-        start[(k * nslab) // span] = count[k]
+        slab_base[k] = ((k * nslab) // span) * nx
+    key_yz = np.empty(nm, np.int32)
+    key_sx = np.empty(nm, np.int32)
+    for t in prange((nm + _CHUNK - 1) // _CHUNK):
+        for p in range(t * _CHUNK, min(nm, (t + 1) * _CHUNK)):
+            y = _row_cell(markers[p, 1], inv_h[1], ny)
+            key_yz[p] = y * nz + _row_cell(markers[p, 2], inv_h[2], nz)
+            k = marker_cell(markers[p, 0], 0.5, inv_h[0], periodic[0], lengths[0], span)
+            key_sx[p] = slab_base[k] + _row_cell(markers[p, 0], inv_h[0], nx)
+    count = np.zeros(max(ny * nz, nslab * nx) + 1, np.int64)
     for p in range(nm):
-        k = cell[p]
-        order[count[k]] = p
+        count[key_yz[p] + 1] += 1
+    for k in range(ny * nz):
+        count[k + 1] += count[k]
+    by_yz = np.empty(nm, np.int64)
+    sx_by_yz = np.empty(nm, np.int32)  # key_sx in the order of by_yz (read in sequence)
+    for p in range(nm):
+        j = count[key_yz[p]]
+        count[key_yz[p]] = j + 1
+        by_yz[j] = p
+        sx_by_yz[j] = key_sx[p]
+    count[:] = 0
+    for p in range(nm):
+        count[key_sx[p] + 1] += 1
+    for k in range(nslab * nx):
+        count[k + 1] += count[k]
+    for s in range(nslab):
+        start[s] = count[s * nx]
+    start[nslab] = nm
+    for j in range(nm):
+        k = sx_by_yz[j]
+        order[count[k]] = by_yz[j]
         count[k] += 1
     return nslab
 
@@ -606,16 +638,68 @@ def _interpolate_rows(flat, base, sx, sy, idx, wts, cnt, p, rx, ry, rz):
     return acc
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _slip_marker(flat, sc, sx, sy, idx, wts, cnt, target, inv_dt, force, p):
+    """U_c of marker p (three components), ``force[p]`` and the Euclidean slip returned."""
+    sc2 = sc + sc
+    if _fast_roma3(idx, cnt, p):
+        # component 0: rows (0, 3, 5), 1: (1, 2, 5), 2: (1, 3, 4)
+        one = np.uint64(1)
+        two = np.uint64(2)
+        kf = np.uint64(idx[p, 4, 0])
+        kc = np.uint64(idx[p, 5, 0])
+        zf0, zf1, zf2 = wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2]
+        zc0, zc1, zc2 = wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2]
+        u0 = 0.0
+        u1 = 0.0
+        u2 = 0.0
+        for a in range(3):
+            oxf = idx[p, 0, a] * sx
+            oxc = idx[p, 1, a] * sx
+            wxf = wts[p, 0, a]
+            wxc = wts[p, 1, a]
+            for b in range(3):
+                oyf = idx[p, 2, b] * sy
+                oyc = idx[p, 3, b] * sy
+                o0 = oxf + oyc + kc
+                o1 = sc + oxc + oyf + kc
+                o2 = sc2 + oxc + oyc + kf
+                w0 = wxf * wts[p, 3, b]
+                w1 = wxc * wts[p, 2, b]
+                w2 = wxc * wts[p, 3, b]
+                u0 += w0 * zc0 * flat[o0]
+                u1 += w1 * zc0 * flat[o1]
+                u2 += w2 * zf0 * flat[o2]
+                u0 += w0 * zc1 * flat[o0 + one]
+                u1 += w1 * zc1 * flat[o1 + one]
+                u2 += w2 * zf1 * flat[o2 + one]
+                u0 += w0 * zc2 * flat[o0 + two]
+                u1 += w1 * zc2 * flat[o1 + two]
+                u2 += w2 * zf2 * flat[o2 + two]
+    else:
+        u0 = _interpolate_rows(flat, np.uint64(0), sx, sy, idx, wts, cnt, p, 0, 3, 5)
+        u1 = _interpolate_rows(flat, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5)
+        u2 = _interpolate_rows(flat, sc2, sx, sy, idx, wts, cnt, p, 1, 3, 4)
+    d0 = target[p, 0] - u0
+    d1 = target[p, 1] - u1
+    d2 = target[p, 2] - u2
+    force[p, 0] = d0 * inv_dt
+    force[p, 1] = d1 * inv_dt
+    force[p, 2] = d2 * inv_dt
+    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
-def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max):
+def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max, order=None):
     """All three components at every marker in one pass, and the direct-forcing update.
 
     ``U_c`` as :func:`interpolate_face` (the same sums in the same order), then the slip
     ``V - U`` and the marker force ``force[l, c] = (target[l, c] - U_c) * inv_dt``;
     ``chunk_max`` (ceil(M / _CHUNK),) receives the max Euclidean slip of each chunk of
-    markers (the caller takes the max: independent of the thread count). Markers sorted
-    by cell (as :class:`~saltation_cli.particles.coupling.ImmersedSpheres` keeps them) make
-    it several times faster (cache).
+    markers (the caller takes the max: independent of the thread count). The markers are
+    visited in ``order`` (e.g. the cell order of :func:`stencil_slabs`; None: 0..M-1):
+    markers sorted by cell make it several times faster (cache); the values do not depend
+    on the order.
 
     The field is read through its flat view with unsigned offsets (no negative-index
     wraparound per load). A marker with full 3-point rows and no z wrap
@@ -629,58 +713,14 @@ def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max):
     sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
     sx = np.uint64(vel.shape[2] * vel.shape[3])
     sy = np.uint64(vel.shape[3])
-    one = np.uint64(1)
-    two = np.uint64(2)
-    sc2 = sc + sc
     for t in prange((nm + _CHUNK - 1) // _CHUNK):
         j0 = t * _CHUNK
         j1 = min(nm, j0 + _CHUNK)
         smax = 0.0
-        for p in range(j0, j1):
-            if _fast_roma3(idx, cnt, p):
-                # component 0: rows (0, 3, 5), 1: (1, 2, 5), 2: (1, 3, 4)
-                kf = np.uint64(idx[p, 4, 0])
-                kc = np.uint64(idx[p, 5, 0])
-                zf0, zf1, zf2 = wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2]
-                zc0, zc1, zc2 = wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2]
-                u0 = 0.0
-                u1 = 0.0
-                u2 = 0.0
-                for a in range(3):
-                    oxf = idx[p, 0, a] * sx
-                    oxc = idx[p, 1, a] * sx
-                    wxf = wts[p, 0, a]
-                    wxc = wts[p, 1, a]
-                    for b in range(3):
-                        oyf = idx[p, 2, b] * sy
-                        oyc = idx[p, 3, b] * sy
-                        o0 = oxf + oyc + kc
-                        o1 = sc + oxc + oyf + kc
-                        o2 = sc2 + oxc + oyc + kf
-                        w0 = wxf * wts[p, 3, b]
-                        w1 = wxc * wts[p, 2, b]
-                        w2 = wxc * wts[p, 3, b]
-                        u0 += w0 * zc0 * flat[o0]
-                        u1 += w1 * zc0 * flat[o1]
-                        u2 += w2 * zf0 * flat[o2]
-                        u0 += w0 * zc1 * flat[o0 + one]
-                        u1 += w1 * zc1 * flat[o1 + one]
-                        u2 += w2 * zf1 * flat[o2 + one]
-                        u0 += w0 * zc2 * flat[o0 + two]
-                        u1 += w1 * zc2 * flat[o1 + two]
-                        u2 += w2 * zf2 * flat[o2 + two]
-            else:
-                u0 = _interpolate_rows(flat, np.uint64(0), sx, sy, idx, wts, cnt, p, 0, 3, 5)
-                u1 = _interpolate_rows(flat, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5)
-                u2 = _interpolate_rows(flat, sc2, sx, sy, idx, wts, cnt, p, 1, 3, 4)
-            d0 = target[p, 0] - u0
-            d1 = target[p, 1] - u1
-            d2 = target[p, 2] - u2
-            force[p, 0] = d0 * inv_dt
-            force[p, 1] = d1 * inv_dt
-            force[p, 2] = d2 * inv_dt
-            ss = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            if not (ss <= smax):  # nan propagates
+        for j in range(j0, j1):
+            p = j if order is None else order[j]
+            ss = _slip_marker(flat, sc, sx, sy, idx, wts, cnt, target, inv_dt, force, p)
+            if ss > smax or ss != ss:  # a nan stays
                 smax = ss
         chunk_max[t] = smax
 

@@ -316,7 +316,7 @@ def direct_forcing(
         if s == sweeps and not measure_last and s > 0:
             break
         # all three components at once (separate arrays: the same as one after the other)
-        interpolate_slip(vel, st.idx, st.wts, st.cnt, target, inv_dt, f_l, chunk_max)
+        interpolate_slip(vel, st.idx, st.wts, st.cnt, target, inv_dt, f_l, chunk_max, st.order)
         history[s] = float(chunk_max.max()) if m else 0.0
         n = s + 1
         if s == sweeps or history[s] <= tolerance:
