@@ -58,6 +58,7 @@ from saltation_cli.kernels.delta import (
     delta1d_np,
     half_width,
 )
+from saltation_cli.kernels.rows3 import add_rows, dot_rows
 
 _MAXW = 6  # stencil points per axis (4 needed for peskin4, +slack at integer offsets)
 _CHUNK = 256  # markers per task of the parallel interpolation
@@ -612,14 +613,48 @@ def stencil_slabs(markers, inv_h, kernel_id, periodic, lengths, n_stored_x, orde
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _fast_roma3(idx, cnt, p):
-    """True if marker p has full 3-point rows everywhere and consecutive z-indices in both
-    z rows (no periodic wrap along z): the unrolled paths of the fused kernels apply."""
+def _fast_roma3(idx, cnt, p, nsz):
+    """True if marker p has full 3-point rows everywhere, consecutive z-indices in both z
+    rows (no periodic wrap along z) and an entry after each z row in the same row (not
+    the top ghost of a wall axis; ``nsz`` the stored z size): the 4-lane paths of the
+    fused kernels (:mod:`~saltation_cli.kernels.rows3`) apply."""
     return (
         (cnt[p, 0] == 3) & (cnt[p, 1] == 3) & (cnt[p, 2] == 3) & (cnt[p, 3] == 3)
         & (cnt[p, 4] == 3) & (cnt[p, 5] == 3)
         & (idx[p, 4, 2] == idx[p, 4, 0] + 2) & (idx[p, 5, 2] == idx[p, 5, 0] + 2)
+        & (idx[p, 4, 2] < nsz - 1) & (idx[p, 5, 2] < nsz - 1)
     )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rows9(x, y, z):
+    """The 9 row offsets x[a] + y[b] + z, a-major."""
+    return (
+        x[0] + y[0] + z, x[0] + y[1] + z, x[0] + y[2] + z,
+        x[1] + y[0] + z, x[1] + y[1] + z, x[1] + y[2] + z,
+        x[2] + y[0] + z, x[2] + y[1] + z, x[2] + y[2] + z,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _weights9(f, wx, wy):
+    """The 9 row weights (f wx[a]) wy[b], a-major (f = 1: wx[a] wy[b])."""
+    a0, a1, a2 = f * wx[0], f * wx[1], f * wx[2]
+    return (
+        a0 * wy[0], a0 * wy[1], a0 * wy[2],
+        a1 * wy[0], a1 * wy[1], a1 * wy[2],
+        a2 * wy[0], a2 * wy[1], a2 * wy[2],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rows3(idx, wts, p, r, stride, base):
+    """Row r of marker p as (offsets base + i stride, weights) 3-tuples."""
+    offsets = (
+        base + idx[p, r, 0] * stride, base + idx[p, r, 1] * stride,
+        base + idx[p, r, 2] * stride,
+    )  # fmt: skip
+    return offsets, (wts[p, r, 0], wts[p, r, 1], wts[p, r, 2])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -638,48 +673,37 @@ def _interpolate_rows(flat, base, sx, sy, idx, wts, cnt, p, rx, ry, rz):
     return acc
 
 
+@njit(cache=True, error_model="numpy")
+def _interpolate_roma3(flat, sc, sx, sy, idx, wts, p):
+    """(U_0, U_1, U_2) of a marker of :func:`_fast_roma3`, in 4-lane rows: the products of
+    :func:`_interpolate_rows`, each z lane summed over the rows, then the lanes."""
+    # component 0: rows (0, 3, 5), 1: (1, 2, 5), 2: (1, 3, 4); x offsets carry the
+    # component's base
+    zero = np.uint64(0)
+    oxf, wxf = _rows3(idx, wts, p, 0, sx, zero)
+    oxc1, wxc = _rows3(idx, wts, p, 1, sx, sc)
+    oxc2 = (oxc1[0] + sc, oxc1[1] + sc, oxc1[2] + sc)
+    oyf, wyf = _rows3(idx, wts, p, 2, sy, zero)
+    oyc, wyc = _rows3(idx, wts, p, 3, sy, zero)
+    kf = np.uint64(idx[p, 4, 0])
+    kc = np.uint64(idx[p, 5, 0])
+    zf = (wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2])
+    zc = (wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2])
+    u0 = dot_rows(flat, _rows9(oxf, oyc, kc), _weights9(1.0, wxf, wyc), zc)
+    u1 = dot_rows(flat, _rows9(oxc1, oyf, kc), _weights9(1.0, wxc, wyf), zc)
+    u2 = dot_rows(flat, _rows9(oxc2, oyc, kf), _weights9(1.0, wxc, wyc), zf)
+    return u0, u1, u2
+
+
 @njit(cache=True, error_model="numpy", inline="always")
-def _slip_marker(flat, sc, sx, sy, idx, wts, cnt, target, inv_dt, force, p):
+def _slip_marker(flat, sc, sx, sy, nsz, idx, wts, cnt, target, inv_dt, force, p):
     """U_c of marker p (three components), ``force[p]`` and the Euclidean slip returned."""
-    sc2 = sc + sc
-    if _fast_roma3(idx, cnt, p):
-        # component 0: rows (0, 3, 5), 1: (1, 2, 5), 2: (1, 3, 4)
-        one = np.uint64(1)
-        two = np.uint64(2)
-        kf = np.uint64(idx[p, 4, 0])
-        kc = np.uint64(idx[p, 5, 0])
-        zf0, zf1, zf2 = wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2]
-        zc0, zc1, zc2 = wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2]
-        u0 = 0.0
-        u1 = 0.0
-        u2 = 0.0
-        for a in range(3):
-            oxf = idx[p, 0, a] * sx
-            oxc = idx[p, 1, a] * sx
-            wxf = wts[p, 0, a]
-            wxc = wts[p, 1, a]
-            for b in range(3):
-                oyf = idx[p, 2, b] * sy
-                oyc = idx[p, 3, b] * sy
-                o0 = oxf + oyc + kc
-                o1 = sc + oxc + oyf + kc
-                o2 = sc2 + oxc + oyc + kf
-                w0 = wxf * wts[p, 3, b]
-                w1 = wxc * wts[p, 2, b]
-                w2 = wxc * wts[p, 3, b]
-                u0 += w0 * zc0 * flat[o0]
-                u1 += w1 * zc0 * flat[o1]
-                u2 += w2 * zf0 * flat[o2]
-                u0 += w0 * zc1 * flat[o0 + one]
-                u1 += w1 * zc1 * flat[o1 + one]
-                u2 += w2 * zf1 * flat[o2 + one]
-                u0 += w0 * zc2 * flat[o0 + two]
-                u1 += w1 * zc2 * flat[o1 + two]
-                u2 += w2 * zf2 * flat[o2 + two]
+    if _fast_roma3(idx, cnt, p, nsz):
+        u0, u1, u2 = _interpolate_roma3(flat, sc, sx, sy, idx, wts, p)
     else:
         u0 = _interpolate_rows(flat, np.uint64(0), sx, sy, idx, wts, cnt, p, 0, 3, 5)
         u1 = _interpolate_rows(flat, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5)
-        u2 = _interpolate_rows(flat, sc2, sx, sy, idx, wts, cnt, p, 1, 3, 4)
+        u2 = _interpolate_rows(flat, sc + sc, sx, sy, idx, wts, cnt, p, 1, 3, 4)
     d0 = target[p, 0] - u0
     d1 = target[p, 1] - u1
     d2 = target[p, 2] - u2
@@ -713,13 +737,14 @@ def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max, order
     sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
     sx = np.uint64(vel.shape[2] * vel.shape[3])
     sy = np.uint64(vel.shape[3])
+    nsz = vel.shape[3]
     for t in prange((nm + _CHUNK - 1) // _CHUNK):
         j0 = t * _CHUNK
         j1 = min(nm, j0 + _CHUNK)
         smax = 0.0
         for j in range(j0, j1):
             p = j if order is None else order[j]
-            ss = _slip_marker(flat, sc, sx, sy, idx, wts, cnt, target, inv_dt, force, p)
+            ss = _slip_marker(flat, sc, sx, sy, nsz, idx, wts, cnt, target, inv_dt, force, p)
             if ss > smax or ss != ss:  # a nan stays
                 smax = ss
         chunk_max[t] = smax
@@ -742,38 +767,21 @@ def _spread_rows(flat, base, sx, sy, idx, wts, cnt, p, rx, ry, rz, f):
 @njit(cache=True, error_model="numpy", inline="always")
 def _spread_roma3(flat, sc, sx, sy, idx, wts, p, f0, f1, f2):
     """:func:`_spread_rows` of the three components (rows (0, 3, 5), (1, 2, 5), (1, 3, 4))
-    for a marker of :func:`_fast_roma3`, unrolled; the same products in the same order
-    per grid point."""
-    one = np.uint64(1)
-    two = np.uint64(2)
+    for a marker of :func:`_fast_roma3`, in 4-lane rows; the same products and sums per
+    grid point, in the same order."""
+    zero = np.uint64(0)
+    oxf, wxf = _rows3(idx, wts, p, 0, sx, zero)
+    oxc1, wxc = _rows3(idx, wts, p, 1, sx, sc)
+    oxc2 = (oxc1[0] + sc, oxc1[1] + sc, oxc1[2] + sc)
+    oyf, wyf = _rows3(idx, wts, p, 2, sy, zero)
+    oyc, wyc = _rows3(idx, wts, p, 3, sy, zero)
     kf = np.uint64(idx[p, 4, 0])
     kc = np.uint64(idx[p, 5, 0])
-    zf0, zf1, zf2 = wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2]
-    zc0, zc1, zc2 = wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2]
-    for a in range(3):
-        oxf = idx[p, 0, a] * sx
-        oxc = sc + idx[p, 1, a] * sx
-        g0 = f0 * wts[p, 0, a]
-        g1 = f1 * wts[p, 1, a]
-        g2 = f2 * wts[p, 1, a]
-        for b in range(3):
-            oyf = idx[p, 2, b] * sy
-            oyc = idx[p, 3, b] * sy
-            o0 = oxf + oyc + kc
-            o1 = oxc + oyf + kc
-            o2 = sc + oxc + oyc + kf
-            h0 = g0 * wts[p, 3, b]
-            h1 = g1 * wts[p, 2, b]
-            h2 = g2 * wts[p, 3, b]
-            flat[o0] += h0 * zc0
-            flat[o0 + one] += h0 * zc1
-            flat[o0 + two] += h0 * zc2
-            flat[o1] += h1 * zc0
-            flat[o1 + one] += h1 * zc1
-            flat[o1 + two] += h1 * zc2
-            flat[o2] += h2 * zf0
-            flat[o2 + one] += h2 * zf1
-            flat[o2 + two] += h2 * zf2
+    zf = (wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2])
+    zc = (wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2])
+    add_rows(flat, _rows9(oxf, oyc, kc), _weights9(f0, wxf, wyc), zc)
+    add_rows(flat, _rows9(oxc1, oyf, kc), _weights9(f1, wxc, wyf), zc)
+    add_rows(flat, _rows9(oxc2, oyc, kf), _weights9(f2, wxc, wyc), zf)
 
 
 @njit(cache=True, error_model="numpy")
@@ -790,6 +798,7 @@ def _spread_stencil_run(
     sy = np.uint64(vel.shape[3])
     zero = np.uint64(0)
     sc2 = sc + sc
+    nsz = vel.shape[3]
     for j in range(j0, j1):
         p = order[j]
         f0 = force[p, 0]
@@ -802,7 +811,7 @@ def _spread_stencil_run(
         v0 = (f0 * dt) * wv * inv_vol  # u_c += dt f_c
         v1 = (f1 * dt) * wv * inv_vol
         v2 = (f2 * dt) * wv * inv_vol
-        if _fast_roma3(idx, cnt, p):
+        if _fast_roma3(idx, cnt, p, nsz):
             _spread_roma3(flat, sc, sx, sy, idx, wts, p, v0, v1, v2)
             if with_out:
                 _spread_roma3(
