@@ -58,6 +58,7 @@ from saltation_cli.kernels.delta import (
     delta1d_np,
     half_width,
 )
+from saltation_cli.kernels.rows3 import add_rows, dot_rows
 
 _MAXW = 6  # stencil points per axis (4 needed for peskin4, +slack at integer offsets)
 _CHUNK = 256  # markers per task of the parallel interpolation
@@ -541,84 +542,246 @@ def refresh_markers(
                 )  # fmt: skip
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
+def _row_cell(x, inv_h_a, ncell):
+    """floor(x / h) clipped to 0..ncell-1 (0 for a non-finite x): a sort key only."""
+    q = x * inv_h_a
+    if not (q >= 0.0):  # negative or nan
+        return 0
+    if q >= ncell - 1:
+        return ncell - 1
+    return int(q)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
 def stencil_slabs(markers, inv_h, kernel_id, periodic, lengths, n_stored_x, order, start):
-    """Stable counting sort of the markers by x base cell (:func:`marker_cell`, centre
-    staggering), hence by x-slab of the fused spreading; returns nslab.
+    """Sort of the markers by x-slab of the fused spreading (the slab of the x base cell of
+    :func:`marker_cell`, centre staggering), within a slab by cell ``floor(x / h)`` (x,
+    then y, then z); returns nslab.
 
     ``order`` (M,) receives the markers slab by slab (the processing order of the fused
-    kernels: neighbours in x follow each other), ``start`` (at least nslab + 1) the slab
-    offsets; nslab < 2 means: spread serially in the marker order (``order`` is then
-    the identity)."""
+    kernels: a sweep over the cells, fixed and moving markers together, so that markers
+    with the same centre stencils follow each other and the grid rows they share stay in
+    cache), ``start`` (at least nslab + 1) the slab offsets; nslab < 2 means: spread
+    serially (one slab of all markers, in this order too). Two stable counting sorts, by
+    (y, z) cell and then by (slab, x cell): the order is unique, whatever the thread count
+    (the keys are computed in parallel, the counting is serial).
+    """
     nm = markers.shape[0]
     nslab, span = slab_layout(n_stored_x, periodic[0], kernel_id)
     if nslab < 2:
-        for p in range(nm):
-            order[p] = p
-        start[0] = 0
-        start[1] = nm
-        return 1
-    # sorted by base cell (finer than the slabs: the markers of a slab in x order, for the
-    # cache), stable
-    cell = np.empty(nm, np.int64)
-    count = np.zeros(span + 1, np.int64)
-    for p in range(nm):
-        k = marker_cell(markers[p, 0], 0.5, inv_h[0], periodic[0], lengths[0], span)
-        cell[p] = k
-        count[k + 1] += 1
+        nslab = 1
+    ny = int(lengths[1] * inv_h[1]) + 2
+    nz = int(lengths[2] * inv_h[2]) + 2
+    nx = span + 2  # x cells 0..span+1 (a base cell k covers the x cells k and k + 1)
+    slab_base = np.empty(span, np.int64)  # slab s holds the base cells k * nslab // span == s
     for k in range(span):
-        count[k + 1] += count[k]
-    for s in range(nslab + 1):
-        start[s] = nm
-    for k in range(span - 1, -1, -1):  # the first cell of each slab gives its start
-        start[(k * nslab) // span] = count[k]
+        slab_base[k] = ((k * nslab) // span) * nx
+    key_yz = np.empty(nm, np.int32)
+    key_sx = np.empty(nm, np.int32)
+    for t in prange((nm + _CHUNK - 1) // _CHUNK):
+        for p in range(t * _CHUNK, min(nm, (t + 1) * _CHUNK)):
+            y = _row_cell(markers[p, 1], inv_h[1], ny)
+            key_yz[p] = y * nz + _row_cell(markers[p, 2], inv_h[2], nz)
+            k = marker_cell(markers[p, 0], 0.5, inv_h[0], periodic[0], lengths[0], span)
+            key_sx[p] = slab_base[k] + _row_cell(markers[p, 0], inv_h[0], nx)
+    count = np.zeros(max(ny * nz, nslab * nx) + 1, np.int64)
     for p in range(nm):
-        k = cell[p]
-        order[count[k]] = p
+        count[key_yz[p] + 1] += 1
+    for k in range(ny * nz):
+        count[k + 1] += count[k]
+    by_yz = np.empty(nm, np.int64)
+    sx_by_yz = np.empty(nm, np.int32)  # key_sx in the order of by_yz (read in sequence)
+    for p in range(nm):
+        j = count[key_yz[p]]
+        count[key_yz[p]] = j + 1
+        by_yz[j] = p
+        sx_by_yz[j] = key_sx[p]
+    count[:] = 0
+    for p in range(nm):
+        count[key_sx[p] + 1] += 1
+    for k in range(nslab * nx):
+        count[k + 1] += count[k]
+    for s in range(nslab):
+        start[s] = count[s * nx]
+    start[nslab] = nm
+    for j in range(nm):
+        k = sx_by_yz[j]
+        order[count[k]] = by_yz[j]
         count[k] += 1
     return nslab
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _fast_roma3(idx, cnt, p, nsz):
+    """True if marker p has full 3-point rows everywhere, consecutive z-indices in both z
+    rows (no periodic wrap along z) and an entry after each z row in the same row (not
+    the top ghost of a wall axis; ``nsz`` the stored z size): the 4-lane paths of the
+    fused kernels (:mod:`~saltation_cli.kernels.rows3`) apply."""
+    return (
+        (cnt[p, 0] == 3) & (cnt[p, 1] == 3) & (cnt[p, 2] == 3) & (cnt[p, 3] == 3)
+        & (cnt[p, 4] == 3) & (cnt[p, 5] == 3)
+        & (idx[p, 4, 2] == idx[p, 4, 0] + 2) & (idx[p, 5, 2] == idx[p, 5, 0] + 2)
+        & (idx[p, 4, 2] < nsz - 1) & (idx[p, 5, 2] < nsz - 1)
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rows9(x, y, z):
+    """The 9 row offsets x[a] + y[b] + z, a-major."""
+    return (
+        x[0] + y[0] + z, x[0] + y[1] + z, x[0] + y[2] + z,
+        x[1] + y[0] + z, x[1] + y[1] + z, x[1] + y[2] + z,
+        x[2] + y[0] + z, x[2] + y[1] + z, x[2] + y[2] + z,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _weights9(f, wx, wy):
+    """The 9 row weights (f wx[a]) wy[b], a-major (f = 1: wx[a] wy[b])."""
+    a0, a1, a2 = f * wx[0], f * wx[1], f * wx[2]
+    return (
+        a0 * wy[0], a0 * wy[1], a0 * wy[2],
+        a1 * wy[0], a1 * wy[1], a1 * wy[2],
+        a2 * wy[0], a2 * wy[1], a2 * wy[2],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rows3(idx, wts, p, r, stride, base):
+    """Row r of marker p as (offsets base + i stride, weights) 3-tuples."""
+    offsets = (
+        base + idx[p, r, 0] * stride, base + idx[p, r, 1] * stride,
+        base + idx[p, r, 2] * stride,
+    )  # fmt: skip
+    return offsets, (wts[p, r, 0], wts[p, r, 1], wts[p, r, 2])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _interpolate_rows(flat, base, sx, sy, idx, wts, cnt, p, rx, ry, rz):
+    """sum over the rows rx, ry, rz of marker p of ``wts wts wts flat[base + i sx + j sy + k]``
+    (any row lengths, wrapped indices); the order of :func:`_interpolate_run`."""
+    acc = 0.0
+    for a in range(cnt[p, rx]):
+        oa = base + idx[p, rx, a] * sx
+        wa = wts[p, rx, a]
+        for b in range(cnt[p, ry]):
+            o = oa + idx[p, ry, b] * sy
+            wab = wa * wts[p, ry, b]
+            for q in range(cnt[p, rz]):
+                acc += wab * wts[p, rz, q] * flat[o + idx[p, rz, q]]
+    return acc
+
+
+@njit(cache=True, error_model="numpy")
+def _interpolate_roma3(flat, sc, sx, sy, idx, wts, p):
+    """(U_0, U_1, U_2) of a marker of :func:`_fast_roma3`, in 4-lane rows: the products of
+    :func:`_interpolate_rows`, each z lane summed over the rows, then the lanes."""
+    # component 0: rows (0, 3, 5), 1: (1, 2, 5), 2: (1, 3, 4); x offsets carry the
+    # component's base
+    zero = np.uint64(0)
+    oxf, wxf = _rows3(idx, wts, p, 0, sx, zero)
+    oxc1, wxc = _rows3(idx, wts, p, 1, sx, sc)
+    oxc2 = (oxc1[0] + sc, oxc1[1] + sc, oxc1[2] + sc)
+    oyf, wyf = _rows3(idx, wts, p, 2, sy, zero)
+    oyc, wyc = _rows3(idx, wts, p, 3, sy, zero)
+    kf = np.uint64(idx[p, 4, 0])
+    kc = np.uint64(idx[p, 5, 0])
+    zf = (wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2])
+    zc = (wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2])
+    u0 = dot_rows(flat, _rows9(oxf, oyc, kc), _weights9(1.0, wxf, wyc), zc)
+    u1 = dot_rows(flat, _rows9(oxc1, oyf, kc), _weights9(1.0, wxc, wyf), zc)
+    u2 = dot_rows(flat, _rows9(oxc2, oyc, kf), _weights9(1.0, wxc, wyc), zf)
+    return u0, u1, u2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _slip_marker(flat, sc, sx, sy, nsz, idx, wts, cnt, target, inv_dt, force, p):
+    """U_c of marker p (three components), ``force[p]`` and the Euclidean slip returned."""
+    if _fast_roma3(idx, cnt, p, nsz):
+        u0, u1, u2 = _interpolate_roma3(flat, sc, sx, sy, idx, wts, p)
+    else:
+        u0 = _interpolate_rows(flat, np.uint64(0), sx, sy, idx, wts, cnt, p, 0, 3, 5)
+        u1 = _interpolate_rows(flat, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5)
+        u2 = _interpolate_rows(flat, sc + sc, sx, sy, idx, wts, cnt, p, 1, 3, 4)
+    d0 = target[p, 0] - u0
+    d1 = target[p, 1] - u1
+    d2 = target[p, 2] - u2
+    force[p, 0] = d0 * inv_dt
+    force[p, 1] = d1 * inv_dt
+    force[p, 2] = d2 * inv_dt
+    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
-def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max):
+def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max, order=None):
     """All three components at every marker in one pass, and the direct-forcing update.
 
     ``U_c`` as :func:`interpolate_face` (the same sums in the same order), then the slip
     ``V - U`` and the marker force ``force[l, c] = (target[l, c] - U_c) * inv_dt``;
     ``chunk_max`` (ceil(M / _CHUNK),) receives the max Euclidean slip of each chunk of
-    markers (the caller takes the max: independent of the thread count). Markers sorted
-    by cell (as :class:`~saltation_cli.particles.coupling.ImmersedSpheres` keeps them) make
-    it several times faster (cache)."""
+    markers (the caller takes the max: independent of the thread count). The markers are
+    visited in ``order`` (e.g. the cell order of :func:`stencil_slabs`; None: 0..M-1):
+    markers sorted by cell make it several times faster (cache); the values do not depend
+    on the order.
+
+    The field is read through its flat view with unsigned offsets (no negative-index
+    wraparound per load). A marker with full 3-point rows and no z wrap
+    (:func:`_fast_roma3`: all but a few markers of the 3-point kernel) takes an unrolled
+    path that forms the three components' sums side by side, each over z-contiguous rows;
+    each sum keeps the terms and the order of the general loop, so the result is the same
+    to the bit.
+    """
     nm = target.shape[0]
+    flat = vel.reshape(-1)
+    sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
+    sx = np.uint64(vel.shape[2] * vel.shape[3])
+    sy = np.uint64(vel.shape[3])
+    nsz = vel.shape[3]
     for t in prange((nm + _CHUNK - 1) // _CHUNK):
         j0 = t * _CHUNK
         j1 = min(nm, j0 + _CHUNK)
         smax = 0.0
-        for p in range(j0, j1):
-            ss = 0.0
-            for c in range(3):
-                rx = 0 if c == 0 else 1
-                ry = 2 if c == 1 else 3
-                rz = 4 if c == 2 else 5
-                nx = cnt[p, rx]
-                ny = cnt[p, ry]
-                nz = cnt[p, rz]
-                acc = 0.0
-                for a in range(nx):
-                    i = idx[p, rx, a]
-                    wa = wts[p, rx, a]
-                    for b in range(ny):
-                        j = idx[p, ry, b]
-                        wab = wa * wts[p, ry, b]
-                        for q in range(nz):
-                            acc += wab * wts[p, rz, q] * vel[c, i, j, idx[p, rz, q]]
-                d = target[p, c] - acc
-                force[p, c] = d * inv_dt
-                ss += d * d
-            ss = math.sqrt(ss)
-            if not (ss <= smax):  # nan propagates
+        for j in range(j0, j1):
+            p = j if order is None else order[j]
+            ss = _slip_marker(flat, sc, sx, sy, nsz, idx, wts, cnt, target, inv_dt, force, p)
+            if ss > smax or ss != ss:  # a nan stays
                 smax = ss
         chunk_max[t] = smax
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _spread_rows(flat, base, sx, sy, idx, wts, cnt, p, rx, ry, rz, f):
+    """``flat[base + i sx + j sy + k] += f wts wts wts`` over the rows rx, ry, rz of marker p
+    (any row lengths, wrapped indices)."""
+    for a in range(cnt[p, rx]):
+        oa = base + idx[p, rx, a] * sx
+        wa = wts[p, rx, a]
+        for b in range(cnt[p, ry]):
+            o = oa + idx[p, ry, b] * sy
+            fab = f * wa * wts[p, ry, b]
+            for q in range(cnt[p, rz]):
+                flat[o + idx[p, rz, q]] += fab * wts[p, rz, q]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _spread_roma3(flat, sc, sx, sy, idx, wts, p, f0, f1, f2):
+    """:func:`_spread_rows` of the three components (rows (0, 3, 5), (1, 2, 5), (1, 3, 4))
+    for a marker of :func:`_fast_roma3`, in 4-lane rows; the same products and sums per
+    grid point, in the same order."""
+    zero = np.uint64(0)
+    oxf, wxf = _rows3(idx, wts, p, 0, sx, zero)
+    oxc1, wxc = _rows3(idx, wts, p, 1, sx, sc)
+    oxc2 = (oxc1[0] + sc, oxc1[1] + sc, oxc1[2] + sc)
+    oyf, wyf = _rows3(idx, wts, p, 2, sy, zero)
+    oyc, wyc = _rows3(idx, wts, p, 3, sy, zero)
+    kf = np.uint64(idx[p, 4, 0])
+    kc = np.uint64(idx[p, 5, 0])
+    zf = (wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2])
+    zc = (wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2])
+    add_rows(flat, _rows9(oxf, oyc, kc), _weights9(f0, wxf, wyc), zc)
+    add_rows(flat, _rows9(oxc1, oyf, kc), _weights9(f1, wxc, wyf), zc)
+    add_rows(flat, _rows9(oxc2, oyc, kf), _weights9(f2, wxc, wyc), zf)
 
 
 @njit(cache=True, error_model="numpy")
@@ -626,33 +789,43 @@ def _spread_stencil_run(
     force, weights, dt, idx, wts, cnt, inv_vol, vel, force_out, with_out, total, order, j0, j1
 ):
     """Spread the markers order[j0..j1-1] of all three components, one after the other;
-    ``total`` += force (the markers' sums over the sweeps)."""
+    ``total`` += force (the markers' sums over the sweeps). Through the flat views with
+    unsigned offsets, unrolled for the markers of :func:`_fast_roma3`."""
+    flat = vel.reshape(-1)
+    flat_out = force_out.reshape(-1)
+    sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
+    sx = np.uint64(vel.shape[2] * vel.shape[3])
+    sy = np.uint64(vel.shape[3])
+    zero = np.uint64(0)
+    sc2 = sc + sc
+    nsz = vel.shape[3]
     for j in range(j0, j1):
         p = order[j]
-        for c in range(3):
-            rx = 0 if c == 0 else 1
-            ry = 2 if c == 1 else 3
-            rz = 4 if c == 2 else 5
-            nx = cnt[p, rx]
-            ny = cnt[p, ry]
-            nz = cnt[p, rz]
-            fc = force[p, c]
-            total[p, c] += fc
-            fv = (fc * dt) * weights[p] * inv_vol  # u_c += dt f_c
-            fo = fc * weights[p] * inv_vol
-            for a in range(nx):
-                i = idx[p, rx, a]
-                wa = wts[p, rx, a]
-                for b in range(ny):
-                    jj = idx[p, ry, b]
-                    wb = wts[p, ry, b]
-                    fab = fv * wa * wb
-                    for q in range(nz):
-                        vel[c, i, jj, idx[p, rz, q]] += fab * wts[p, rz, q]
-                    if with_out:
-                        gab = fo * wa * wb
-                        for q in range(nz):
-                            force_out[c, i, jj, idx[p, rz, q]] += gab * wts[p, rz, q]
+        f0 = force[p, 0]
+        f1 = force[p, 1]
+        f2 = force[p, 2]
+        total[p, 0] += f0
+        total[p, 1] += f1
+        total[p, 2] += f2
+        wv = weights[p]
+        v0 = (f0 * dt) * wv * inv_vol  # u_c += dt f_c
+        v1 = (f1 * dt) * wv * inv_vol
+        v2 = (f2 * dt) * wv * inv_vol
+        if _fast_roma3(idx, cnt, p, nsz):
+            _spread_roma3(flat, sc, sx, sy, idx, wts, p, v0, v1, v2)
+            if with_out:
+                _spread_roma3(
+                    flat_out, sc, sx, sy, idx, wts, p, f0 * wv * inv_vol, f1 * wv * inv_vol,
+                    f2 * wv * inv_vol,
+                )  # fmt: skip
+        else:
+            _spread_rows(flat, zero, sx, sy, idx, wts, cnt, p, 0, 3, 5, v0)
+            _spread_rows(flat, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5, v1)
+            _spread_rows(flat, sc2, sx, sy, idx, wts, cnt, p, 1, 3, 4, v2)
+            if with_out:
+                _spread_rows(flat_out, zero, sx, sy, idx, wts, cnt, p, 0, 3, 5, f0 * wv * inv_vol)
+                _spread_rows(flat_out, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5, f1 * wv * inv_vol)
+                _spread_rows(flat_out, sc2, sx, sy, idx, wts, cnt, p, 1, 3, 4, f2 * wv * inv_vol)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
