@@ -232,7 +232,8 @@ class ImmersedSpheres:
             measure_last=False,
             full_halo=False,  # the projection needs no periodic ghosts; the next rhs fills
         )
-        self._impulse += dt * res.marker_force
+        impulse = np.multiply(res.marker_force, dt, out=res.marker_force)  # no temporary
+        self._impulse += impulse
         self.max_slip = res.max_slip  # the slip before the last sweep (measure_last=False)
         self.sweeps_done = res.sweeps_done
 

@@ -174,6 +174,7 @@ class MarkerStencils:
         self.order = np.arange(m, dtype=np.int64)
         self.start = np.zeros(max(2, self.grid_shape[0] + 1), np.int64)
         self.nslab = 1
+        self.slip_force = np.empty((m, 3))  # the sweeps' marker forces (scratch)
         self.update(positions, 0)
 
     def __len__(self) -> int:
@@ -243,9 +244,10 @@ def direct_forcing(
 
     Parameters
     ----------
-    vel : (3, nx+2, ny+2, nz+2) staggered velocity with ghosts (the predictor); updated in
-        place, all ghosts refilled on return unless ``full_halo`` is False (then only the
-        wall ghosts are: enough for the projection, which wraps periodic axes itself).
+    vel : (3, nx+2, ny+2, nz+2) C-contiguous staggered velocity with ghosts (the
+        predictor); updated in place, all ghosts refilled on return unless ``full_halo`` is
+        False (then only the wall ghosts are: enough for the projection, which wraps
+        periodic axes itself).
     grid : :class:`~saltation_cli.grid.StaggeredGrid`.
     markers : the markers (positions, weights dV_l).
     marker_velocity : (M, 3) the desired velocities V_l (e.g. ``markers.rigid_velocity``).
@@ -283,6 +285,8 @@ def direct_forcing(
     """
     if vel.shape != (3, *grid.shape) or (force_out is not None and force_out.shape != vel.shape):
         raise ValueError("vel and force_out must be shaped (3, *grid.shape)")
+    if not vel.flags.c_contiguous or (force_out is not None and not force_out.flags.c_contiguous):
+        raise ValueError("vel and force_out must be C-contiguous (the kernels use flat views)")
     if dt <= 0.0 or sweeps < 0:
         raise ValueError("need dt > 0 and sweeps >= 0")
     pos = np.ascontiguousarray(markers.positions, dtype=float)
@@ -298,7 +302,7 @@ def direct_forcing(
     ):
         raise ValueError("stencils built for another marker set, grid or kernel")
     st = stencils
-    f_l = np.empty((m, 3))
+    f_l = st.slip_force
     marker_force = np.zeros((m, 3))
     chunk_max = np.zeros(max(1, -(-m // _CHUNK)))
     history = np.empty(sweeps + 1)
