@@ -585,12 +585,12 @@ def stencil_slabs(markers, inv_h, kernel_id, periodic, lengths, n_stored_x, orde
             key_yz[p] = y * nz + _row_cell(markers[p, 2], inv_h[2], nz)
             k = marker_cell(markers[p, 0], 0.5, inv_h[0], periodic[0], lengths[0], span)
             key_sx[p] = slab_base[k] + _row_cell(markers[p, 0], inv_h[0], nx)
-    count = np.zeros(max(ny * nz, nslab * nx) + 1, np.int64)
+    count = np.zeros(max(ny * nz, nslab * nx) + 1, np.int32)
     for p in range(nm):
         count[key_yz[p] + 1] += 1
     for k in range(ny * nz):
         count[k + 1] += count[k]
-    by_yz = np.empty(nm, np.int64)
+    by_yz = np.empty(nm, np.int32)
     sx_by_yz = np.empty(nm, np.int32)  # key_sx in the order of by_yz (read in sequence)
     for p in range(nm):
         j = count[key_yz[p]]
