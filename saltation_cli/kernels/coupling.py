@@ -58,6 +58,152 @@ def _level_set(p0, p1, p2, p3, p4, p5, p6, p7):
     return neg / tot if tot > 0.0 else 0.0
 
 
+@njit(cache=True)
+def _sphere_inner(vel, p, centres, radii, h, periodic, n, dvol, half_diag):
+    """(sum alpha u dV, sum alpha r x u dV) of sphere p, as six floats: the loop body of
+    :func:`inner_integrals`, a function of its own (numba's parallel lowering of it
+    inlined took seconds longer to compile on a first run)."""
+    cx, cy, cz = centres[p, 0], centres[p, 1], centres[p, 2]
+    r = radii[p]
+    # control volumes with centre distance d >= r + half_diag are outside (alpha = 0),
+    # those with d <= r - half_diag inside (alpha = 1): distance tests on squares, the
+    # level set only in the shell between, and each y-z row only over its k-range
+    ro2 = (r + half_diag) * (r + half_diag)
+    ri2 = (r - half_diag) * (r - half_diag) if r > half_diag else -1.0
+    lx = ly = lz = 0.0
+    ax = ay = az = 0.0
+    for c in range(3):
+        s0 = 0.0 if c == 0 else 0.5
+        s1 = 0.0 if c == 1 else 0.5
+        s2 = 0.0 if c == 2 else 0.5
+        lo0 = math.floor((cx - r) / h[0] + s0) - 1
+        hi0 = math.floor((cx + r) / h[0] + s0) + 2
+        lo1 = math.floor((cy - r) / h[1] + s1) - 1
+        hi1 = math.floor((cy + r) / h[1] + s1) + 2
+        lo2 = math.floor((cz - r) / h[2] + s2) - 1
+        hi2 = math.floor((cz + r) / h[2] + s2) + 2
+        for i in range(lo0, hi0 + 1):
+            ii = _unknown(i, n[0], periodic[0])
+            if ii < 0:
+                continue
+            x = (i - s0) * h[0]
+            for j in range(lo1, hi1 + 1):
+                jj = _unknown(j, n[1], periodic[1])
+                if jj < 0:
+                    continue
+                y = (j - s1) * h[1]
+                rho2 = (x - cx) * (x - cx) + (y - cy) * (y - cy)
+                if rho2 >= ro2:  # the row misses the sphere's reach
+                    continue
+                # only the k whose control volumes can reach the sphere (and a spare
+                # one at each end: the distance test below decides)
+                zr = math.sqrt(ro2 - rho2)
+                k0 = max(lo2, math.floor((cz - zr) / h[2] + s2))
+                k1 = min(hi2, math.floor((cz + zr) / h[2] + s2) + 1)
+                rx, ry = x - cx, y - cy
+                # squared in-plane distances of the four corner columns (a, b)
+                exm, exp_ = rx - 0.5 * h[0], rx + 0.5 * h[0]
+                eym, eyp = ry - 0.5 * h[1], ry + 0.5 * h[1]
+                q00, q01 = exm * exm + eym * eym, exm * exm + eyp * eyp
+                q10, q11 = exp_ * exp_ + eym * eym, exp_ * exp_ + eyp * eyp
+                lo00 = lo01 = lo10 = lo11 = 0.0
+                hi00 = hi01 = hi10 = hi11 = 0.0
+                # the faces ka..kb lie inside by a cell's margin (alpha = 1 by the
+                # test below too): summed in a loop without tests, in the same order
+                ka, kb = k1 + 1, k1
+                if rho2 < ri2:
+                    zi = math.sqrt(ri2 - rho2)
+                    ka = max(k0, math.floor((cz - zi) / h[2] + s2) + 2)
+                    kb = min(k1, math.floor((cz + zi) / h[2] + s2) - 1)
+                    if not periodic[2]:
+                        ka, kb = max(ka, 1), min(kb, n[2])
+                    if ka > kb:
+                        ka = k1 + 1  # none
+                cached = k0 - 2  # the face whose upper corners are in hi**
+                kk = _unknown(k0, n[2], periodic[2]) - 1  # stepped, not divided
+                k = k0 - 1
+                while k < k1:
+                    k += 1
+                    kk += 1
+                    if periodic[2]:
+                        if kk > n[2]:
+                            kk = 1
+                    elif k < 1 or k > n[2]:
+                        continue
+                    else:
+                        kk = k
+                    if k == ka:
+                        while True:
+                            z = (k - s2) * h[2]
+                            rz = z - cz
+                            u = 1.0 * vel[c, ii, jj, kk] * dvol
+                            if c == 0:
+                                lx += u
+                                ay += rz * u
+                                az -= ry * u
+                            elif c == 1:
+                                ly += u
+                                az += rx * u
+                                ax -= rz * u
+                            else:
+                                lz += u
+                                ax += ry * u
+                                ay -= rx * u
+                            if k == kb:
+                                break
+                            k += 1
+                            kk += 1
+                            if periodic[2]:
+                                if kk > n[2]:
+                                    kk = 1
+                            else:
+                                kk = k
+                        continue
+                    z = (k - s2) * h[2]
+                    rz = z - cz
+                    d2 = rho2 + rz * rz
+                    if d2 >= ro2:  # outside (alpha = 0)
+                        continue
+                    if d2 <= ri2:  # inside: the corner level set would give 1
+                        alpha = 1.0
+                    else:
+                        if cached == k - 1:
+                            lo00, lo01, lo10, lo11 = hi00, hi01, hi10, hi11
+                        else:
+                            ez = rz - 0.5 * h[2]
+                            ez2 = ez * ez
+                            lo00 = math.sqrt(q00 + ez2) - r
+                            lo01 = math.sqrt(q01 + ez2) - r
+                            lo10 = math.sqrt(q10 + ez2) - r
+                            lo11 = math.sqrt(q11 + ez2) - r
+                        ez = rz + 0.5 * h[2]
+                        ez2 = ez * ez
+                        hi00 = math.sqrt(q00 + ez2) - r
+                        hi01 = math.sqrt(q01 + ez2) - r
+                        hi10 = math.sqrt(q10 + ez2) - r
+                        hi11 = math.sqrt(q11 + ez2) - r
+                        cached = k
+                        alpha = _level_set(
+                            lo00, hi00, lo01, hi01, lo10, hi10, lo11, hi11
+                        )  # fmt: skip
+                        if alpha == 0.0:
+                            continue
+                    u = alpha * vel[c, ii, jj, kk] * dvol
+                    if c == 0:
+                        lx += u
+                        ay += rz * u
+                        az -= ry * u
+                    elif c == 1:
+                        ly += u
+                        az += rx * u
+                        ax -= rz * u
+                    else:
+                        lz += u
+                        ax += ry * u
+                        ay -= rx * u
+    return lx, ly, lz, ax, ay, az
+
+
 @njit(cache=True, parallel=True)
 def inner_integrals(vel, spheres, centres, radii, h, periodic, linear, angular):
     """linear[q] = sum alpha u dV, angular[q] = sum alpha r x u dV over sphere spheres[q].
@@ -75,145 +221,9 @@ def inner_integrals(vel, spheres, centres, radii, h, periodic, linear, angular):
     dvol = h[0] * h[1] * h[2]
     half_diag = 0.5 * math.sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2])
     for q in prange(spheres.shape[0]):
-        p = spheres[q]
-        cx, cy, cz = centres[p, 0], centres[p, 1], centres[p, 2]
-        r = radii[p]
-        # control volumes with centre distance d >= r + half_diag are outside (alpha = 0),
-        # those with d <= r - half_diag inside (alpha = 1): distance tests on squares, the
-        # level set only in the shell between, and each y-z row only over its k-range
-        ro2 = (r + half_diag) * (r + half_diag)
-        ri2 = (r - half_diag) * (r - half_diag) if r > half_diag else -1.0
-        lx = ly = lz = 0.0
-        ax = ay = az = 0.0
-        for c in range(3):
-            s0 = 0.0 if c == 0 else 0.5
-            s1 = 0.0 if c == 1 else 0.5
-            s2 = 0.0 if c == 2 else 0.5
-            lo0 = math.floor((cx - r) / h[0] + s0) - 1
-            hi0 = math.floor((cx + r) / h[0] + s0) + 2
-            lo1 = math.floor((cy - r) / h[1] + s1) - 1
-            hi1 = math.floor((cy + r) / h[1] + s1) + 2
-            lo2 = math.floor((cz - r) / h[2] + s2) - 1
-            hi2 = math.floor((cz + r) / h[2] + s2) + 2
-            for i in range(lo0, hi0 + 1):
-                ii = _unknown(i, n[0], periodic[0])
-                if ii < 0:
-                    continue
-                x = (i - s0) * h[0]
-                for j in range(lo1, hi1 + 1):
-                    jj = _unknown(j, n[1], periodic[1])
-                    if jj < 0:
-                        continue
-                    y = (j - s1) * h[1]
-                    rho2 = (x - cx) * (x - cx) + (y - cy) * (y - cy)
-                    if rho2 >= ro2:  # the row misses the sphere's reach
-                        continue
-                    # only the k whose control volumes can reach the sphere (and a spare
-                    # one at each end: the distance test below decides)
-                    zr = math.sqrt(ro2 - rho2)
-                    k0 = max(lo2, math.floor((cz - zr) / h[2] + s2))
-                    k1 = min(hi2, math.floor((cz + zr) / h[2] + s2) + 1)
-                    rx, ry = x - cx, y - cy
-                    # squared in-plane distances of the four corner columns (a, b)
-                    exm, exp_ = rx - 0.5 * h[0], rx + 0.5 * h[0]
-                    eym, eyp = ry - 0.5 * h[1], ry + 0.5 * h[1]
-                    q00, q01 = exm * exm + eym * eym, exm * exm + eyp * eyp
-                    q10, q11 = exp_ * exp_ + eym * eym, exp_ * exp_ + eyp * eyp
-                    lo00 = lo01 = lo10 = lo11 = 0.0
-                    hi00 = hi01 = hi10 = hi11 = 0.0
-                    # the faces ka..kb lie inside by a cell's margin (alpha = 1 by the
-                    # test below too): summed in a loop without tests, in the same order
-                    ka, kb = k1 + 1, k1
-                    if rho2 < ri2:
-                        zi = math.sqrt(ri2 - rho2)
-                        ka = max(k0, math.floor((cz - zi) / h[2] + s2) + 2)
-                        kb = min(k1, math.floor((cz + zi) / h[2] + s2) - 1)
-                        if not periodic[2]:
-                            ka, kb = max(ka, 1), min(kb, n[2])
-                        if ka > kb:
-                            ka = k1 + 1  # none
-                    cached = k0 - 2  # the face whose upper corners are in hi**
-                    kk = _unknown(k0, n[2], periodic[2]) - 1  # stepped, not divided
-                    k = k0 - 1
-                    while k < k1:
-                        k += 1
-                        kk += 1
-                        if periodic[2]:
-                            if kk > n[2]:
-                                kk = 1
-                        elif k < 1 or k > n[2]:
-                            continue
-                        else:
-                            kk = k
-                        if k == ka:
-                            while True:
-                                z = (k - s2) * h[2]
-                                rz = z - cz
-                                u = 1.0 * vel[c, ii, jj, kk] * dvol
-                                if c == 0:
-                                    lx += u
-                                    ay += rz * u
-                                    az -= ry * u
-                                elif c == 1:
-                                    ly += u
-                                    az += rx * u
-                                    ax -= rz * u
-                                else:
-                                    lz += u
-                                    ax += ry * u
-                                    ay -= rx * u
-                                if k == kb:
-                                    break
-                                k += 1
-                                kk += 1
-                                if periodic[2]:
-                                    if kk > n[2]:
-                                        kk = 1
-                                else:
-                                    kk = k
-                            continue
-                        z = (k - s2) * h[2]
-                        rz = z - cz
-                        d2 = rho2 + rz * rz
-                        if d2 >= ro2:  # outside (alpha = 0)
-                            continue
-                        if d2 <= ri2:  # inside: the corner level set would give 1
-                            alpha = 1.0
-                        else:
-                            if cached == k - 1:
-                                lo00, lo01, lo10, lo11 = hi00, hi01, hi10, hi11
-                            else:
-                                ez = rz - 0.5 * h[2]
-                                ez2 = ez * ez
-                                lo00 = math.sqrt(q00 + ez2) - r
-                                lo01 = math.sqrt(q01 + ez2) - r
-                                lo10 = math.sqrt(q10 + ez2) - r
-                                lo11 = math.sqrt(q11 + ez2) - r
-                            ez = rz + 0.5 * h[2]
-                            ez2 = ez * ez
-                            hi00 = math.sqrt(q00 + ez2) - r
-                            hi01 = math.sqrt(q01 + ez2) - r
-                            hi10 = math.sqrt(q10 + ez2) - r
-                            hi11 = math.sqrt(q11 + ez2) - r
-                            cached = k
-                            alpha = _level_set(
-                                lo00, hi00, lo01, hi01, lo10, hi10, lo11, hi11
-                            )  # fmt: skip
-                            if alpha == 0.0:
-                                continue
-                        u = alpha * vel[c, ii, jj, kk] * dvol
-                        if c == 0:
-                            lx += u
-                            ay += rz * u
-                            az -= ry * u
-                        elif c == 1:
-                            ly += u
-                            az += rx * u
-                            ax -= rz * u
-                        else:
-                            lz += u
-                            ax += ry * u
-                            ay -= rx * u
+        lx, ly, lz, ax, ay, az = _sphere_inner(
+            vel, spheres[q], centres, radii, h, periodic, n, dvol, half_diag
+        )
         linear[q, 0] = lx
         linear[q, 1] = ly
         linear[q, 2] = lz

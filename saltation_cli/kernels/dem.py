@@ -27,7 +27,7 @@ def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _contact(
     i,
     partner,
@@ -116,6 +116,188 @@ def _record(new_partner, new_spring, i, k, partner, load):
         new_spring[i, k, 2] = load[8]
 
 
+@njit(cache=True)
+def _sphere_loads(
+    i,
+    pos,
+    vel,
+    omega,
+    radius,
+    mass,
+    fixed,
+    nbr,
+    nbr_count,
+    lengths,
+    periodic,
+    walls,
+    law,
+    params,
+    kt_ratio,
+    zeta_t,
+    mu,
+    dt,
+    old_partner,
+    old_spring,
+    new_partner,
+    new_spring,
+    force,
+    torque,
+    lub_mu,
+    lub_eps_in,
+    lub_eps_out,
+    lub_compliance,
+):
+    """Contact (and lubrication) force and torque on sphere i, its new history; returns
+    1 if its history slots overflowed. One compiled function that the parallel loop of
+    :func:`contact_loads` calls: inlined there (twice over, for pairs and walls) it took
+    numba's parallel lowering some 25 s to compile on a first run, 12 s called."""
+    slots = new_partner.shape[1]
+    for k in range(slots):  # empty slots hold zero springs (checkpoints compare exactly)
+        new_partner[i, k] = EMPTY
+        new_spring[i, k, 0] = 0.0
+        new_spring[i, k, 1] = 0.0
+        new_spring[i, k, 2] = 0.0
+    f0 = f1 = f2 = t0 = t1 = t2 = 0.0
+    if fixed[i]:
+        force[i, 0] = force[i, 1] = force[i, 2] = 0.0
+        torque[i, 0] = torque[i, 1] = torque[i, 2] = 0.0
+        return 0
+    else:
+        ri = radius[i]
+        k = 0
+        for p in range(nbr_count[i]):
+            j = nbr[i, p]
+            d0 = pos[j, 0] - pos[i, 0]
+            d1 = pos[j, 1] - pos[i, 1]
+            d2 = pos[j, 2] - pos[i, 2]
+            if periodic[0]:
+                d0 -= lengths[0] * np.round(d0 / lengths[0])
+            if periodic[1]:
+                d1 -= lengths[1] * np.round(d1 / lengths[1])
+            if periodic[2]:
+                d2 -= lengths[2] * np.round(d2 / lengths[2])
+            dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            delta = ri + radius[j] - dist
+            if delta > 0.0:
+                m_eff = mass[i] if fixed[j] else mass[i] * mass[j] / (mass[i] + mass[j])
+                inv = 1.0 / dist
+                load = _contact(
+                    i,
+                    j,
+                    d0 * inv,
+                    d1 * inv,
+                    d2 * inv,
+                    delta,
+                    ri,
+                    radius[j],
+                    m_eff,
+                    vel[j, 0],
+                    vel[j, 1],
+                    vel[j, 2],
+                    omega[j, 0],
+                    omega[j, 1],
+                    omega[j, 2],
+                    vel,
+                    omega,
+                    law,
+                    params,
+                    kt_ratio,
+                    zeta_t,
+                    mu,
+                    dt,
+                    old_partner,
+                    old_spring,
+                )
+                f0 += load[0]
+                f1 += load[1]
+                f2 += load[2]
+                t0 += load[3]
+                t1 += load[4]
+                t2 += load[5]
+                _record(new_partner, new_spring, i, k, j, load)
+                k += 1
+            elif lub_mu > 0.0:  # near contact: the unresolved lubrication force
+                rj = radius[j]
+                r_lub = 2.0 * ri * rj / (ri + rj)
+                eps = -delta / r_lub
+                if eps < lub_eps_out:
+                    inv = 1.0 / dist
+                    n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
+                    un = (
+                        (vel[i, 0] - vel[j, 0]) * n0
+                        + (vel[i, 1] - vel[j, 1]) * n1
+                        + (vel[i, 2] - vel[j, 2]) * n2
+                    )
+                    fl = lubrication_force(
+                        False, lub_mu, r_lub, un, eps, lub_eps_in, lub_eps_out, lub_compliance
+                    )
+                    f0 += fl * n0
+                    f1 += fl * n1
+                    f2 += fl * n2
+        for w in range(walls.shape[0]):
+            axis, side = walls[w, 0], walls[w, 1]
+            x = pos[i, axis]
+            gap = x if side == 0 else lengths[axis] - x
+            delta = ri - gap
+            if delta > 0.0:
+                nn = -1.0 if side == 0 else 1.0
+                n0 = nn if axis == 0 else 0.0
+                n1 = nn if axis == 1 else 0.0
+                n2 = nn if axis == 2 else 0.0
+                load = _contact(
+                    i,
+                    -2 - w,
+                    n0,
+                    n1,
+                    n2,
+                    delta,
+                    ri,
+                    0.0,
+                    mass[i],
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    vel,
+                    omega,
+                    law,
+                    params,
+                    kt_ratio,
+                    zeta_t,
+                    mu,
+                    dt,
+                    old_partner,
+                    old_spring,
+                )
+                f0 += load[0]
+                f1 += load[1]
+                f2 += load[2]
+                t0 += load[3]
+                t1 += load[4]
+                t2 += load[5]
+                _record(new_partner, new_spring, i, k, -2 - w, load)
+                k += 1
+            elif lub_mu > 0.0:
+                eps = -delta / ri
+                if eps < lub_eps_out:
+                    nn = -1.0 if side == 0 else 1.0
+                    un = vel[i, axis] * nn
+                    fl = lubrication_force(
+                        True, lub_mu, ri, un, eps, lub_eps_in, lub_eps_out, lub_compliance
+                    )
+                    if axis == 0:
+                        f0 += fl * nn
+                    elif axis == 1:
+                        f1 += fl * nn
+                    else:
+                        f2 += fl * nn
+        force[i, 0], force[i, 1], force[i, 2] = f0, f1, f2
+        torque[i, 0], torque[i, 1], torque[i, 2] = t0, t1, t2
+    return 1 if k > slots else 0
+
+
 @njit(cache=True, parallel=True)
 def contact_loads(
     pos,
@@ -160,153 +342,40 @@ def contact_loads(
     Returns the number of spheres whose history slots overflowed (0 when all fit).
     """
     n = pos.shape[0]
-    slots = new_partner.shape[1]
     overflow = np.zeros(n, np.int64)
     for i in prange(n):
-        for k in range(slots):  # empty slots hold zero springs (checkpoints compare exactly)
-            new_partner[i, k] = EMPTY
-            new_spring[i, k, 0] = 0.0
-            new_spring[i, k, 1] = 0.0
-            new_spring[i, k, 2] = 0.0
-        f0 = f1 = f2 = t0 = t1 = t2 = 0.0
-        if fixed[i]:
-            force[i, 0] = force[i, 1] = force[i, 2] = 0.0
-            torque[i, 0] = torque[i, 1] = torque[i, 2] = 0.0
-        else:
-            ri = radius[i]
-            k = 0
-            for p in range(nbr_count[i]):
-                j = nbr[i, p]
-                d0 = pos[j, 0] - pos[i, 0]
-                d1 = pos[j, 1] - pos[i, 1]
-                d2 = pos[j, 2] - pos[i, 2]
-                if periodic[0]:
-                    d0 -= lengths[0] * np.round(d0 / lengths[0])
-                if periodic[1]:
-                    d1 -= lengths[1] * np.round(d1 / lengths[1])
-                if periodic[2]:
-                    d2 -= lengths[2] * np.round(d2 / lengths[2])
-                dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                delta = ri + radius[j] - dist
-                if delta > 0.0:
-                    m_eff = mass[i] if fixed[j] else mass[i] * mass[j] / (mass[i] + mass[j])
-                    inv = 1.0 / dist
-                    load = _contact(
-                        i,
-                        j,
-                        d0 * inv,
-                        d1 * inv,
-                        d2 * inv,
-                        delta,
-                        ri,
-                        radius[j],
-                        m_eff,
-                        vel[j, 0],
-                        vel[j, 1],
-                        vel[j, 2],
-                        omega[j, 0],
-                        omega[j, 1],
-                        omega[j, 2],
-                        vel,
-                        omega,
-                        law,
-                        params,
-                        kt_ratio,
-                        zeta_t,
-                        mu,
-                        dt,
-                        old_partner,
-                        old_spring,
-                    )
-                    f0 += load[0]
-                    f1 += load[1]
-                    f2 += load[2]
-                    t0 += load[3]
-                    t1 += load[4]
-                    t2 += load[5]
-                    _record(new_partner, new_spring, i, k, j, load)
-                    k += 1
-                elif lub_mu > 0.0:  # near contact: the unresolved lubrication force
-                    rj = radius[j]
-                    r_lub = 2.0 * ri * rj / (ri + rj)
-                    eps = -delta / r_lub
-                    if eps < lub_eps_out:
-                        inv = 1.0 / dist
-                        n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
-                        un = (
-                            (vel[i, 0] - vel[j, 0]) * n0
-                            + (vel[i, 1] - vel[j, 1]) * n1
-                            + (vel[i, 2] - vel[j, 2]) * n2
-                        )
-                        fl = lubrication_force(
-                            False, lub_mu, r_lub, un, eps, lub_eps_in, lub_eps_out, lub_compliance
-                        )
-                        f0 += fl * n0
-                        f1 += fl * n1
-                        f2 += fl * n2
-            for w in range(walls.shape[0]):
-                axis, side = walls[w, 0], walls[w, 1]
-                x = pos[i, axis]
-                gap = x if side == 0 else lengths[axis] - x
-                delta = ri - gap
-                if delta > 0.0:
-                    nn = -1.0 if side == 0 else 1.0
-                    n0 = nn if axis == 0 else 0.0
-                    n1 = nn if axis == 1 else 0.0
-                    n2 = nn if axis == 2 else 0.0
-                    load = _contact(
-                        i,
-                        -2 - w,
-                        n0,
-                        n1,
-                        n2,
-                        delta,
-                        ri,
-                        0.0,
-                        mass[i],
-                        0.0,
-                        0.0,
-                        0.0,
-                        0.0,
-                        0.0,
-                        0.0,
-                        vel,
-                        omega,
-                        law,
-                        params,
-                        kt_ratio,
-                        zeta_t,
-                        mu,
-                        dt,
-                        old_partner,
-                        old_spring,
-                    )
-                    f0 += load[0]
-                    f1 += load[1]
-                    f2 += load[2]
-                    t0 += load[3]
-                    t1 += load[4]
-                    t2 += load[5]
-                    _record(new_partner, new_spring, i, k, -2 - w, load)
-                    k += 1
-                elif lub_mu > 0.0:
-                    eps = -delta / ri
-                    if eps < lub_eps_out:
-                        nn = -1.0 if side == 0 else 1.0
-                        un = vel[i, axis] * nn
-                        fl = lubrication_force(
-                            True, lub_mu, ri, un, eps, lub_eps_in, lub_eps_out, lub_compliance
-                        )
-                        if axis == 0:
-                            f0 += fl * nn
-                        elif axis == 1:
-                            f1 += fl * nn
-                        else:
-                            f2 += fl * nn
-            if k > slots:
-                overflow[i] = 1
-            force[i, 0], force[i, 1], force[i, 2] = f0, f1, f2
-            torque[i, 0], torque[i, 1], torque[i, 2] = t0, t1, t2
+        # int64(i): the parallel lowering types i as uint64, the typing pass as int64, and
+        # a call with both would compile _sphere_loads twice
+        overflow[i] = _sphere_loads(
+            np.int64(i),
+            pos,
+            vel,
+            omega,
+            radius,
+            mass,
+            fixed,
+            nbr,
+            nbr_count,
+            lengths,
+            periodic,
+            walls,
+            law,
+            params,
+            kt_ratio,
+            zeta_t,
+            mu,
+            dt,
+            old_partner,
+            old_spring,
+            new_partner,
+            new_spring,
+            force,
+            torque,
+            lub_mu,
+            lub_eps_in,
+            lub_eps_out,
+            lub_compliance,
+        )
     return overflow.sum()
 
 

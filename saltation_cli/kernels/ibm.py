@@ -488,24 +488,50 @@ def _fill_axis(p, a, x, inv_h_a, kernel_id, periodic_a, length_a, n_stored, idx,
             wts[p, row, j] = 0.0
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def build_stencils(markers, inv_h, kernel_id, periodic, lengths, shape, idx, wts, cnt, j0):
     """Fill the stencils of the markers j0..M-1 (rows ``2 a + t``, see above).
 
-    ``shape`` (3,) int64: the stored sizes (n + 2) of the velocity components."""
-    nm = markers.shape[0]
-    nchunk = (nm - j0 + _CHUNK - 1) // _CHUNK
-    for t in prange(nchunk):
-        ii = np.empty(_MAXW, np.uint64)
-        ww = np.empty(_MAXW)
-        p0 = j0 + t * _CHUNK
-        p1 = min(nm, p0 + _CHUNK)
-        for p in range(p0, p1):
-            for a in range(3):
-                _fill_axis(
-                    p, a, markers[p, a], inv_h[a], kernel_id, periodic[a], lengths[a],
-                    shape[a], idx, wts, cnt, ii, ww,
-                )  # fmt: skip
+    ``shape`` (3,) int64: the stored sizes (n + 2) of the velocity components. Serial: it
+    runs once per marker set (the moving markers are refreshed by :func:`refresh_markers`),
+    and a parallel loop would cost seconds more to compile on a first run."""
+    ii = np.empty(_MAXW, np.uint64)
+    ww = np.empty(_MAXW)
+    for p in range(j0, markers.shape[0]):
+        for a in range(3):
+            _fill_axis(
+                p, a, markers[p, a], inv_h[a], kernel_id, periodic[a], lengths[a],
+                shape[a], idx, wts, cnt, ii, ww,
+            )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _refresh_run(
+    centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, lengths, shape,
+    positions, target, idx, wts, cnt, p0, p1,
+):  # fmt: skip
+    """:func:`refresh_markers` of the markers p0..p1-1 (one thread's share: a function of
+    its own, which the parallel loop calls, compiles in a fraction of the time inlined)."""
+    ii = np.empty(_MAXW, np.uint64)
+    ww = np.empty(_MAXW)
+    for p in range(p0, p1):
+        o = owner[p]
+        rx, ry, rz = offsets[p, 0], offsets[p, 1], offsets[p, 2]
+        wx, wy, wz = omega[o, 0], omega[o, 1], omega[o, 2]
+        target[p, 0] = velocity[o, 0] + (wy * rz - wz * ry)
+        target[p, 1] = velocity[o, 1] + (wz * rx - wx * rz)
+        target[p, 2] = velocity[o, 2] + (wx * ry - wy * rx)
+        for a in range(3):
+            x = centres[o, a] + offsets[p, a]
+            if periodic[a]:
+                x = x - lengths[a] * math.floor(x / lengths[a])
+                if x >= lengths[a]:  # rounding up to L
+                    x = 0.0
+            positions[p, a] = x
+            _fill_axis(
+                p, a, x, inv_h[a], kernel_id, periodic[a], lengths[a], shape[a], idx,
+                wts, cnt, ii, ww,
+            )  # fmt: skip
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -518,28 +544,13 @@ def refresh_markers(
     nm = positions.shape[0]
     nchunk = (nm - j0 + _CHUNK - 1) // _CHUNK
     for t in prange(nchunk):
-        ii = np.empty(_MAXW, np.uint64)
-        ww = np.empty(_MAXW)
-        p0 = j0 + t * _CHUNK
-        p1 = min(nm, p0 + _CHUNK)
-        for p in range(p0, p1):
-            o = owner[p]
-            rx, ry, rz = offsets[p, 0], offsets[p, 1], offsets[p, 2]
-            wx, wy, wz = omega[o, 0], omega[o, 1], omega[o, 2]
-            target[p, 0] = velocity[o, 0] + (wy * rz - wz * ry)
-            target[p, 1] = velocity[o, 1] + (wz * rx - wx * rz)
-            target[p, 2] = velocity[o, 2] + (wx * ry - wy * rx)
-            for a in range(3):
-                x = centres[o, a] + offsets[p, a]
-                if periodic[a]:
-                    x = x - lengths[a] * math.floor(x / lengths[a])
-                    if x >= lengths[a]:  # rounding up to L
-                        x = 0.0
-                positions[p, a] = x
-                _fill_axis(
-                    p, a, x, inv_h[a], kernel_id, periodic[a], lengths[a], shape[a], idx,
-                    wts, cnt, ii, ww,
-                )  # fmt: skip
+        # int64 bounds: the parallel lowering types t as uint64 (a second signature)
+        p0 = np.int64(j0 + t * _CHUNK)
+        p1 = np.int64(min(nm, p0 + _CHUNK))
+        _refresh_run(
+            centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, lengths,
+            shape, positions, target, idx, wts, cnt, p0, p1,
+        )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -713,6 +724,25 @@ def _slip_marker(flat, sc, sx, sy, nsz, idx, wts, cnt, target, inv_dt, force, p)
     return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
 
 
+@njit(cache=True, error_model="numpy")
+def _slip_run(vel, idx, wts, cnt, target, inv_dt, force, order, j0, j1):
+    """:func:`interpolate_slip` of the markers order[j0..j1-1] (None: j0..j1-1); returns
+    their max slip. One thread's share, a function of its own: inlined in the parallel
+    loop it took seconds longer to compile."""
+    flat = vel.reshape(-1)
+    sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
+    sx = np.uint64(vel.shape[2] * vel.shape[3])
+    sy = np.uint64(vel.shape[3])
+    nsz = vel.shape[3]
+    smax = 0.0
+    for j in range(j0, j1):
+        p = j if order is None else order[j]
+        ss = _slip_marker(flat, sc, sx, sy, nsz, idx, wts, cnt, target, inv_dt, force, p)
+        if ss > smax or ss != ss:  # a nan stays
+            smax = ss
+    return smax
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max, order=None):
     """All three components at every marker in one pass, and the direct-forcing update.
@@ -733,21 +763,10 @@ def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max, order
     to the bit.
     """
     nm = target.shape[0]
-    flat = vel.reshape(-1)
-    sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
-    sx = np.uint64(vel.shape[2] * vel.shape[3])
-    sy = np.uint64(vel.shape[3])
-    nsz = vel.shape[3]
     for t in prange((nm + _CHUNK - 1) // _CHUNK):
-        j0 = t * _CHUNK
-        j1 = min(nm, j0 + _CHUNK)
-        smax = 0.0
-        for j in range(j0, j1):
-            p = j if order is None else order[j]
-            ss = _slip_marker(flat, sc, sx, sy, nsz, idx, wts, cnt, target, inv_dt, force, p)
-            if ss > smax or ss != ss:  # a nan stays
-                smax = ss
-        chunk_max[t] = smax
+        j0 = np.int64(t * _CHUNK)  # int64: the parallel lowering types t as uint64
+        j1 = np.int64(min(nm, j0 + _CHUNK))
+        chunk_max[t] = _slip_run(vel, idx, wts, cnt, target, inv_dt, force, order, j0, j1)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -842,9 +861,21 @@ def spread_stencils(
     inv_vol = inv_h[0] * inv_h[1] * inv_h[2]
     if nslab < 2:
         _spread_stencil_run(
-            force, weights, dt, idx, wts, cnt, inv_vol, vel, force_out, with_out, total,
-            order, 0, order.shape[0],
-        )  # fmt: skip
+            force,
+            weights,
+            dt,
+            idx,
+            wts,
+            cnt,
+            inv_vol,
+            vel,
+            force_out,
+            with_out,
+            total,
+            order,
+            np.int64(0),
+            order.shape[0],
+        )  # fmt: skip  (np.int64: a literal 0 would compile a second signature)
         return
     part = np.empty(nslab, np.int64)
     for colour in range(2):

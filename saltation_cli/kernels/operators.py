@@ -286,22 +286,23 @@ def axpy_update(vel, dt, a, h_now, b, h_old, force, rng):
                     vc[i, j, k] += dt * (a * hn[i, j, k] + b * ho[i, j, k] + fc)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def max_abs_components(vel, rng):
-    """The largest |u|, |v|, |w| over the unknown faces, as a length-3 array."""
+    """The largest |u|, |v|, |w| over the unknown faces, as a length-3 array (a NaN
+    anywhere in a component makes its entry NaN).
+
+    Serial: it runs on diagnostic steps only, and a parallel loop cost seconds to compile
+    on a first run."""
     out = np.zeros(3)
     for c in range(3):
-        lo0, hi0 = rng[c, 0, 0], rng[c, 0, 1]
-        partial = np.zeros(hi0 - lo0)
-        for i in prange(lo0, hi0):
-            m = 0.0
+        m = 0.0
+        for i in range(rng[c, 0, 0], rng[c, 0, 1]):
             for j in range(rng[c, 1, 0], rng[c, 1, 1]):
                 for k in range(rng[c, 2, 0], rng[c, 2, 1]):
                     a = abs(vel[c, i, j, k])
-                    if a > m:
+                    if a > m or a != a:  # a nan stays
                         m = a
-            partial[i - lo0] = m
-        out[c] = partial.max() if partial.size else 0.0
+        out[c] = m
     return out
 
 

@@ -324,11 +324,6 @@ def test_the_run_directory_holds_fields_and_particles_paraview_reads(reference):
     assert list((ref_path / "particles").glob("particles_*.xdmf"))
 
 
-# compiled for an int64 and for the literal 0 (``spread_stencils`` passes both);
-# saltation_cli/kernels/ibm.py is being rewritten: take it out of here with that
-TWO_SIGNATURES = {"saltation_cli.kernels.ibm._spread_stencil_run"}
-
-
 def test_every_kernel_compiles_one_signature_and_the_manifest_has_the_compile_time(
     reference, signatures_before
 ):
@@ -341,7 +336,6 @@ def test_every_kernel_compiles_one_signature_and_the_manifest_has_the_compile_ti
     added = {
         name: sigs - signatures_before.get(name, set())
         for name, sigs in after.items()
-        if name not in TWO_SIGNATURES
     }
     assert {name: sigs for name, sigs in added.items() if len(sigs) > 1} == {}
     manifest = json.loads((ref_path / "manifest.json").read_text())

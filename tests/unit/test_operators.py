@@ -100,3 +100,18 @@ def test_cfl_rate_is_nan_for_a_nan_anywhere(where):
     assert op.centre_cfl_rate(vel, h) == pytest.approx(float((uc + vc + wc).max()), rel=1e-14)
     vel[(1, *where)] = np.nan
     assert np.isnan(op.centre_cfl_rate(vel, h))
+
+
+@pytest.mark.parametrize("kind", sorted(GRIDS))
+def test_max_abs_components_over_the_unknowns_and_nan_sticky(kind):
+    grid, vel = make(kind)
+    rng = grid.ranges()
+    expect = [
+        np.abs(vel[c][tuple(slice(lo, hi) for lo, hi in grid.unknown_ranges(c))]).max()
+        for c in range(3)
+    ]
+    assert list(op.max_abs_components(vel, rng)) == expect
+    lo = grid.unknown_ranges(2)
+    vel[2, lo[0][1] - 1, lo[1][0], lo[2][0]] = np.nan  # one NaN in w, not the last cell
+    got = op.max_abs_components(vel, rng)
+    assert np.isnan(got[2]) and list(got[:2]) == expect[:2]
