@@ -28,14 +28,19 @@ axis ``2 - a``), so the cell centres the file implies are ``origin[a] + (i + 1/2
 spacing[a]``, the grid's.
 
 :func:`write_flow_snapshot` writes ``fields_{step:09d}.h5`` / ``.xmf`` into a directory and
-keeps ``fields.xmf`` there, a temporal collection holding a copy of every snapshot's Grid
-element, sorted by time (a snapshot written again under the same step replaces its entry).
-All files are written to a temporary name and moved into place, so a failed write leaves
-the previous file untouched.
+keeps there one time series per grid, ``fields_{nx}x{ny}x{nz}.xmf``: a temporal collection
+holding a copy of the Grid element of every snapshot on that grid, sorted by time (a
+snapshot written again under the same step replaces its entry), and ``fields.xmf``, the
+series of the finest grid (most cells; the DNS of a pipeline run). One grid per series
+because VTK's XDMF reader (ParaView's default ``XDMFReader``) keeps the first step's
+topology for every later step of a collection: a series mixing the LES and DNS grids showed
+the DNS snapshots cut to the LES extent, without a warning. All files are written to a
+temporary name and moved into place, so a failed write leaves the previous file untouched.
 """
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -47,6 +52,13 @@ from saltation_cli.kernels.halo import fill_velocity_halo
 
 GROUP = "fields"
 COLLECTION = "fields.xmf"
+_SERIES = re.compile(r"fields_(\d+)x(\d+)x(\d+)\.xmf")
+
+
+def series_name(cells) -> str:
+    """The file of the time series on a grid of ``cells`` (nx, ny, nz)."""
+    nx, ny, nz = (int(n) for n in cells)
+    return f"fields_{nx}x{ny}x{nz}.xmf"
 
 
 def _xml_text(root: ET.Element) -> str:
@@ -242,12 +254,13 @@ def write_flow_snapshot(
     step: int,
     solid_fraction: np.ndarray | None = None,
 ) -> Path:
-    """Write one flow snapshot and add it to the temporal collection ``fields.xmf``.
+    """Write one flow snapshot and add it to the time series of its grid (module notes).
 
     Parameters
     ----------
     directory : Path
-        Where ``fields_{step:09d}.h5`` / ``.xmf`` and ``fields.xmf`` go (created if needed).
+        Where ``fields_{step:09d}.h5`` / ``.xmf``, the series ``fields_{nx}x{ny}x{nz}.xmf``
+        and ``fields.xmf`` go (created if needed).
     grid : StaggeredGrid
         The grid.
     vel : ndarray
@@ -287,16 +300,45 @@ def write_flow_snapshot(
     xdmf = write_fields(h5, grid, time, step, fields)
 
     new = ET.parse(xdmf).getroot().find("Domain/Grid")
-    grids = [
-        g for g in _collection_grids(directory / COLLECTION) if g.get("Name") != new.get("Name")
-    ]
-    grids.append(new)
-    grids.sort(key=_grid_time)
+    _update_series(directory, new)
+    return xdmf
+
+
+def _grid_cells(element: ET.Element) -> tuple[int, int, int]:
+    """(nx, ny, nz) of a snapshot Grid element (its topology lists nodes as z y x)."""
+    nz, ny, nx = (int(v) - 1 for v in element.find("Topology").get("Dimensions").split())
+    return nx, ny, nz
+
+
+def _write_series(path: Path, grids: list[ET.Element]) -> None:
     root = ET.Element("Xdmf", Version="3.0")
     domain = ET.SubElement(root, "Domain")
     collection = ET.SubElement(
         domain, "Grid", Name="fields", GridType="Collection", CollectionType="Temporal"
     )
     collection.extend(grids)
-    atomic_write_text(directory / COLLECTION, _xml_text(root))
-    return xdmf
+    atomic_write_text(path, _xml_text(root))
+
+
+def _update_series(directory: Path, new: ET.Element) -> None:
+    """Add snapshot ``new`` to the series of its grid and rewrite ``fields.xmf`` as the
+    finest grid's series. The entries of every series file and of ``fields.xmf`` are
+    gathered first, so a ``fields.xmf`` of an older version that mixes grids is split."""
+    by_name: dict[str, ET.Element] = {}
+    series_files = sorted(f for f in directory.glob("fields_*.xmf") if _SERIES.fullmatch(f.name))
+    sources = [directory / COLLECTION, *series_files]
+    for source in sources:
+        for g in _collection_grids(source):
+            by_name.setdefault(g.get("Name"), g)
+    by_name[new.get("Name")] = new
+    series: dict[tuple[int, int, int], list[ET.Element]] = {}
+    for g in by_name.values():
+        series.setdefault(_grid_cells(g), []).append(g)
+    for grids in series.values():
+        grids.sort(key=_grid_time)
+    cells = _grid_cells(new)
+    for grid_cells, grids in series.items():  # a few grids: all rewritten (and migrated)
+        _write_series(directory / series_name(grid_cells), grids)
+    # the finest grid; of equal ones, the one written last
+    finest = max(series, key=lambda c: (c[0] * c[1] * c[2], c == cells))
+    _write_series(directory / COLLECTION, series[finest])

@@ -30,6 +30,7 @@ from saltation_cli.io.checkpoint import list_checkpoints, newest_valid, read_che
 from saltation_cli.io.run_directory import RunDirectory, physics_hash
 from saltation_cli.phases.model_state import PARTICLE_ARRAYS
 from saltation_cli.phases.pipeline import Interrupted, Pipeline, StopRequest
+from tests.vtk_xdmf import check_fields_series, read_series
 
 runner = CliRunner()
 
@@ -322,6 +323,28 @@ def test_the_run_directory_holds_fields_and_particles_paraview_reads(reference):
                 assert f[dataset].shape == tuple(int(v) for v in item.get("Dimensions").split())
     assert (ref_path / "particles" / "bed.xdmf").exists()
     assert list((ref_path / "particles").glob("particles_*.xdmf"))
+
+
+def test_vtk_reads_every_step_of_the_runs_field_series(reference):
+    """Through VTK's XDMF reader (ParaView's default): one series per grid (the LES
+    spin-up and the DNS), every step with its own grid's cells, bounds and values, and
+    ``fields.xmf`` the DNS series; a particle snapshot with one point per sphere."""
+    _, ref_path, _ = reference
+    fields = ref_path / "fields"
+    series = sorted(fields.glob("fields_*x*x*.xmf"))
+    assert len(series) == 2, [p.name for p in series]  # the LES and the DNS grid
+    steps = {p.name: check_fields_series(p) for p in series}
+    assert all(n >= 1 for n in steps.values()), steps
+    dns = max(series, key=lambda p: np.prod([int(v) for v in p.stem.split("_")[1].split("x")]))
+    assert check_fields_series(fields / "fields.xmf") == steps[dns.name]
+    assert (fields / "fields.xmf").read_text() == dns.read_text()
+    snapshot = sorted((ref_path / "particles").glob("particles_*.xdmf"))[-1]
+    (step,) = read_series(snapshot)
+    with h5py.File(snapshot.with_suffix(".h5"), "r") as f:
+        position, diameter = f["spheres/position"][()], f["spheres/diameter"][()]
+    assert step["points"] == len(position) > 0
+    np.testing.assert_array_equal(step["coordinates"], position)
+    np.testing.assert_array_equal(step["point_arrays"]["diameter"], diameter)
 
 
 def test_every_kernel_compiles_one_signature_and_the_manifest_has_the_compile_time(

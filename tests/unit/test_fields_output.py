@@ -12,9 +12,11 @@ from saltation_cli.grid import StaggeredGrid
 from saltation_cli.io.fields import (
     cell_centred_velocity,
     read_fields,
+    series_name,
     write_fields,
     write_flow_snapshot,
 )
+from tests.vtk_xdmf import check_fields_series
 
 CELLS = (6, 4, 5)
 LENGTHS = (1.2, 0.5, 0.75)
@@ -236,7 +238,7 @@ def test_failed_write_leaves_previous_snapshot(tmp_path, monkeypatch):
     p = rng.standard_normal(grid.shape)
     write_flow_snapshot(tmp_path, grid, vel, p, 0.5, 10)
     assert not list(tmp_path.glob(".*.tmp"))
-    names = ("fields_000000010.h5", "fields_000000010.xmf", "fields.xmf")
+    names = ("fields_000000010.h5", "fields_000000010.xmf", "fields.xmf", series_name(CELLS))
     before = {name: (tmp_path / name).read_bytes() for name in names}
 
     real_file = h5py.File
@@ -271,3 +273,67 @@ def test_stored_arrays_are_z_slowest_with_x_fastest(tmp_path):
     assert stored.shape == (nz, ny, nx)
     assert stored[2, 1, 3] == 100 * 3 + 10 * 1 + 2
     np.testing.assert_array_equal(read_fields(tmp_path / "c.h5")["fields"]["code"], code)
+
+
+def write_two_grids(tmp_path):
+    """An LES-like coarse snapshot, then DNS-like fine ones on the same box."""
+    coarse = StaggeredGrid.from_names((3, 2, 5), LENGTHS, CHANNEL)
+    fine = channel()
+    rng = np.random.default_rng(4)
+    for grid, time, step in ((coarse, 0.25, 5), (fine, 0.5, 10), (fine, 1.0, 20)):
+        vel = rng.standard_normal((3, *grid.shape))
+        write_flow_snapshot(tmp_path, grid, vel, rng.standard_normal(grid.shape), time, step)
+    return coarse, fine
+
+
+def test_one_series_per_grid_and_fields_xmf_the_finest(tmp_path):
+    coarse, fine = write_two_grids(tmp_path)
+    for name, steps in (
+        (series_name(coarse.cells), ["fields_000000005"]),
+        (series_name(fine.cells), ["fields_000000010", "fields_000000020"]),
+        ("fields.xmf", ["fields_000000010", "fields_000000020"]),
+    ):
+        grids = ET.parse(tmp_path / name).getroot().findall("Domain/Grid/Grid")
+        assert [g.get("Name") for g in grids] == steps, name
+
+
+def test_vtk_reads_every_step_of_every_series_as_stored(tmp_path):
+    """VTK's XDMF reader (ParaView's default) kept the first grid's topology for all the
+    steps of a series mixing two grids; one grid per series it reads every step right."""
+    coarse, fine = write_two_grids(tmp_path)
+    assert check_fields_series(tmp_path / series_name(coarse.cells)) == 1
+    assert check_fields_series(tmp_path / series_name(fine.cells)) == 2
+    assert check_fields_series(tmp_path / "fields.xmf") == 2
+
+
+def test_a_mixed_series_of_an_older_version_is_split(tmp_path):
+    coarse, fine = write_two_grids(tmp_path)
+    # the layout before: every snapshot in fields.xmf, no series files
+    grids = [
+        g
+        for name in (series_name(coarse.cells), series_name(fine.cells))
+        for g in ET.parse(tmp_path / name).getroot().findall("Domain/Grid/Grid")
+    ]
+    root = ET.parse(tmp_path / "fields.xmf").getroot()
+    collection = root.find("Domain/Grid")
+    for g in list(collection):
+        collection.remove(g)
+    collection.extend(grids)
+    ET.ElementTree(root).write(tmp_path / "fields.xmf")
+    with pytest.raises(AssertionError):  # VTK reads that layout wrong: the check sees it
+        check_fields_series(tmp_path / "fields.xmf")
+    for name in (series_name(coarse.cells), series_name(fine.cells)):
+        (tmp_path / name).unlink()
+    rng = np.random.default_rng(5)
+    vel = rng.standard_normal((3, *fine.shape))
+    write_flow_snapshot(tmp_path, fine, vel, rng.standard_normal(fine.shape), 1.5, 30)
+    names = {
+        name: [
+            g.get("Name") for g in ET.parse(tmp_path / name).getroot().findall("Domain/Grid/Grid")
+        ]
+        for name in (series_name(coarse.cells), series_name(fine.cells), "fields.xmf")
+    }
+    assert names[series_name(coarse.cells)] == ["fields_000000005"]
+    expect = ["fields_000000010", "fields_000000020", "fields_000000030"]
+    assert names[series_name(fine.cells)] == expect
+    assert names["fields.xmf"] == expect
