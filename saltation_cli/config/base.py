@@ -7,7 +7,9 @@ default. Every field carries a description with its unit; the JSON schema in
 
 from __future__ import annotations
 
-from typing import Annotated
+import types
+import typing
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -20,10 +22,56 @@ Vector3 = Annotated[
 ]
 
 
+def _admits_bool(annotation: Any) -> bool:
+    """Whether a field annotation takes a boolean (bool, Any, or a union or Literal with
+    one)."""
+    if annotation is bool or annotation is Any:
+        return True
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin is Annotated:
+        return _admits_bool(args[0])
+    if origin is typing.Literal:
+        return any(isinstance(a, bool) for a in args)
+    if origin is typing.Union or origin is types.UnionType:
+        return any(_admits_bool(a) for a in args)
+    return False
+
+
+class BooleanInput:
+    """A TOML ``true``/``false`` given where a number (or text) is expected: it fails the
+    field's own validation, and error messages show it as written."""
+
+    def __init__(self, value: bool) -> None:
+        self.value = value
+
+    def __repr__(self) -> str:
+        return "true" if self.value else "false"
+
+    __str__ = __repr__
+
+
 class StrictModel(BaseModel):
-    """Base of every case model: unknown keys are errors, values are validated on assignment."""
+    """Base of every case model: unknown keys are errors, values are validated on assignment,
+    and ``true``/``false`` is no number (pydantic takes it as 1/0 for an int or float field:
+    ``run.seed = true`` passed as seed 1)."""
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_boolean_numbers(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        fields = cls.model_fields
+        bad = {
+            key: BooleanInput(value)
+            for key, value in data.items()
+            if isinstance(value, bool)
+            and key in fields
+            and not _admits_bool(fields[key].annotation)
+        }
+        return {**data, **bad} if bad else data
 
 
 def exactly_one(model: BaseModel, names: tuple[str, ...], *, allow_none: bool = False) -> None:

@@ -8,6 +8,7 @@ friction velocity exists. Every finding is a :class:`Problem` with its TOML key 
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,6 +19,7 @@ from saltation_cli.config.case import Case
 from saltation_cli.config.domain import AXES, FaceBC
 from saltation_cli.config.particles import (
     FileSource,
+    GeneratorSource,
     InlineSource,
 )
 from saltation_cli.config.phases import TIMED_KINDS
@@ -88,6 +90,10 @@ def resolve_case(case: Case, base_dir: Path) -> ResolvedCase:
     _check_units_of_T(case, out.scales, found)
     _check_ibm_and_numerics(case, out, found)
     _check_history_spheres(case, out, found)
+    _check_bed_source(case, found)
+    _check_buoyancy(case, found)
+    if not found.has_errors:
+        _check_memory(out, found)
     out.warnings = [p for p in found.items if p.severity is Severity.warning]
     if found.has_errors:
         raise CaseError(found.items)
@@ -375,6 +381,73 @@ def _check_ibm_and_numerics(case: Case, out: ResolvedCase, found: _Findings) -> 
                 f"dt = {dt:g} s exceeds {case.numerics.viscous_limit:g} x the explicit viscous"
                 f" limit 1/(2 nu sum 1/h^2) = {limit:.3g} s: diffusion may be unstable",
             )
+
+
+def _check_bed_source(case: Case, found: _Findings) -> None:
+    """A generated bed must fit under the domain top (y is the vertical axis)."""
+    particles = case.particles
+    if particles is None or not isinstance(particles.source, GeneratorSource):
+        return
+    crest, top = particles.source.crest_height, case.domain.lengths[1]
+    if crest >= top:
+        found.error(
+            "particles.source.crest_height",
+            f"the bed crest {crest:g} m is at or above the domain top (domain.lengths[1] ="
+            f" {top:g} m): no flow above the bed",
+        )
+
+
+def _check_buoyancy(case: Case, found: _Findings) -> None:
+    """Spheres not heavier than the fluid make the Shields number zero or negative."""
+    particles = case.particles
+    if particles is None:
+        return
+    rho_p, rho_f = particles.material.density, case.fluid.density
+    if rho_p < rho_f:
+        found.warn(
+            "particles.material.density",
+            f"the spheres ({rho_p:g} kg/m^3) are lighter than the fluid ({rho_f:g} kg/m^3):"
+            " the mobile ones rise, the Shields number is negative",
+        )
+    elif rho_p == rho_f:
+        found.warn(
+            "particles.material.density",
+            "the spheres are as dense as the fluid: neutrally buoyant, no Shields number",
+        )
+
+
+def machine_memory_bytes() -> int | None:
+    """Physical memory of this machine [bytes], or None where the OS does not say."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def _check_memory(out: ResolvedCase, found: _Findings) -> None:
+    """Warn when the DNS phase's estimated memory exceeds this machine's (the case may be
+    meant for a larger one)."""
+    from saltation_cli.derived import derive  # the memory model needs the derived counts
+
+    if out.dns_cells is None:
+        return
+    need, have = derive(out).get("memory_bytes"), machine_memory_bytes()
+    if need is None or have is None or need <= have:
+        return
+    key = "grid.cells" if out.case.grid.cells is not None else "grid.cells_per_diameter"
+    found.warn(
+        key,
+        f"the DNS phase needs about {_bytes(need)} of memory, more than this machine's"
+        f" {_bytes(have)}",
+    )
+
+
+def _bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if n < 1024.0:
+            return f"{n:.3g} {unit}"
+        n /= 1024.0
+    return f"{n:.3g} PiB"
 
 
 def load_case(path: Path) -> ResolvedCase:

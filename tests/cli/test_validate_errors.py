@@ -222,3 +222,67 @@ def test_text_output_names_key_and_exits_2(make_case):
 def test_history_spheres_must_name_spheres_of_the_bed(make_case):
     errs = errors_of(make_case(("[numerics]", "[output]\nhistory_spheres = [0, 99]\n\n[numerics]")))
     assert any(e.startswith("output.history_spheres[1]: no sphere 99") for e in errs), errs
+
+
+GENERATED = """kind = "generator"
+count = 4
+crest_height = 0.0015"""
+
+
+def test_bed_crest_above_the_domain_top(make_case):
+    errs = errors_of(make_case((INLINE, GENERATED.replace("0.0015", "0.02"))))
+    assert errs == [
+        "particles.source.crest_height: the bed crest 0.02 m is at or above the domain top"
+        " (domain.lengths[1] = 0.002 m): no flow above the bed"
+    ]
+    code, obj = validate_json(make_case((INLINE, GENERATED), name="ok.toml"))
+    assert code == 0, obj["errors"]
+
+
+def test_a_case_larger_than_the_machines_memory_is_a_warning(make_case, monkeypatch):
+    from saltation_cli.config import resolve
+
+    code, obj = validate_json(make_case())
+    need = obj["derived"]["memory_bytes"]
+    assert code == 0 and not [w for w in obj["warnings"] if "memory" in w["message"]]
+    monkeypatch.setattr(resolve, "machine_memory_bytes", lambda: need // 2)
+    code, obj = validate_json(make_case())
+    assert code == 0
+    (warning,) = [w for w in obj["warnings"] if "memory" in w["message"]]
+    assert warning["path"] == "grid.cells"
+    assert "more than this machine's" in warning["message"]
+
+
+@pytest.mark.parametrize("density", ["500.0", "1000.0"])
+def test_spheres_not_heavier_than_the_fluid_are_a_warning(make_case, density):
+    code, obj = validate_json(make_case(("density = 2650.0", f"density = {density}")))
+    assert code == 0, obj["errors"]
+    paths = [w["path"] for w in obj["warnings"]]
+    assert paths == ["particles.material.density"]
+    word = "lighter" if density == "500.0" else "as dense"
+    assert word in obj["warnings"][0]["message"]
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "expect"),
+    [
+        (
+            "[numerics]",
+            "[run]\nseed = true\n\n[numerics]",
+            "run.seed: expected a whole number, got true",
+        ),
+        ("density = 1000.0", "density = false", "fluid.density: expected a number, got false"),
+    ],
+)
+def test_a_boolean_is_no_number(make_case, old, new, expect):
+    assert errors_of(make_case((old, new))) == [expect]
+
+
+def test_a_boolean_is_still_a_boolean(make_case):
+    spheres = INLINE.replace("0.0005] }", "0.0005], fixed = true }").replace(
+        "0.0015] }", "0.0015], fixed = false }"
+    )
+    flag = '[particles.mobility]\nrule = "flag"\n\n[numerics]'
+    code, obj = validate_json(make_case((INLINE, spheres), ("[numerics]", flag)))
+    assert code == 0, obj["errors"]
+    assert obj["derived"]["particles"] == {"total": 2, "fixed": 1, "mobile": 1}
