@@ -12,7 +12,8 @@ fluxes) and the particle histories (``particles.csv``), and derives:
 - the bed-load layer height: from P2 (y = yb) to the highest centre a moving sphere
   (faster than u_tau / 10) reached;
 - the sediment flux phi both ways (integral of the flux density; sum of mean particle
-  velocities);
+  velocities), and phi(t) of the particle histories over the two-phase window with its
+  batch-means standard error (:mod:`saltation_cli.stats.uncertainty`);
 - saltations (:mod:`saltation_cli.stats.saltation`) and their statistics beside the
   paper's Table II: the paper's rule (vertical velocity from - to +, upward contact
   force above ``threshold`` x the submerged weight at the start), and a hop height above
@@ -41,6 +42,7 @@ from saltation_cli.stats.saltation import (
     hop_statistics,
     table_ii_rows,
 )
+from saltation_cli.stats.uncertainty import batch_means
 
 
 class StatsError(ValueError):
@@ -229,10 +231,49 @@ def analyse_run(
             "candidates_paper_rule": len(candidates),
             "threshold": threshold,
             "min_height_over_D": min_height,
-            **{q: {"mean": stats[q]["mean"], "std": stats[q]["std"]} for q in HOP_QUANTITIES},
+            **{
+                q: {"mean": stats[q]["mean"], "std": stats[q]["std"], "stderr": stats[q]["stderr"]}
+                for q in HOP_QUANTITIES
+            },
         }
+        if two is not None:
+            phi = flux_from_histories(traj, rc, two.get("start_time"), two.get("end_time"))
+            if phi is not None:
+                summary.setdefault("flux", {})["phi_particles_histories"] = phi
         table = table_ii_rows(stats)
     return RunAnalysis(summary, fluid1, fluid2, parts, traj, hydro, hops, table)
+
+
+def flux_from_histories(
+    traj: Trajectories, rc: ResolvedCase, start: float | None, end: float | None
+) -> dict | None:
+    """phi(t) of the history samples in [start, end] and its batch-means uncertainty.
+
+    .. math::
+        \\phi(t) = \frac{\\pi D^3}{6 A} \\sum_p u_p(t) \\Big/ \\sqrt{(s - 1) g D^3}
+
+    over the mobile spheres' streamwise velocities (the second way of Sec. III D; its
+    time mean is ``phi_particles`` of the same samples), A = Lx Lz. Returns ``mean``,
+    ``stderr`` (batch means, :func:`~saltation_cli.stats.uncertainty.batch_means`, 10
+    batches), ``batches`` and ``samples``; None with fewer than 20 samples in the window.
+    """
+    t = traj.time
+    keep = np.ones(t.shape, bool)
+    if start is not None:
+        keep &= t >= start
+    if end is not None:
+        keep &= t <= end
+    if keep.sum() < 20:
+        return None
+    case = rc.case
+    mat = case.particles.material
+    lengths = case.domain.lengths
+    g = float(np.linalg.norm(case.gravity.acceleration))
+    s = mat.density / case.fluid.density
+    d = mat.diameter
+    scale = (np.pi * d**3 / 6.0) / (lengths[0] * lengths[2]) / np.sqrt((s - 1.0) * g * d**3)
+    phi = scale * traj.velocity[:, keep, 0].sum(axis=0)
+    return {**batch_means(phi, 10), "samples": int(keep.sum())}
 
 
 def write_outputs(result: RunAnalysis, out_dir: Path) -> list[Path]:

@@ -46,6 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
+from saltation_cli.stats.uncertainty import standard_error
+
 __all__ = [
     "HOP_QUANTITIES",
     "PAPER_SOURCES",
@@ -486,8 +488,13 @@ def detect_hops(
 def _mean_std(values: np.ndarray) -> dict[str, float]:
     finite = values[np.isfinite(values)]
     if finite.size == 0:
-        return {"mean": math.nan, "std": math.nan, "n": 0}
-    return {"mean": float(finite.mean()), "std": float(finite.std()), "n": int(finite.size)}
+        return {"mean": math.nan, "std": math.nan, "n": 0, "stderr": math.nan}
+    return {
+        "mean": float(finite.mean()),
+        "std": float(finite.std()),
+        "n": int(finite.size),
+        "stderr": standard_error(finite),
+    }
 
 
 def hop_statistics(hops: list[Hop], D: float, u_tau: float) -> dict[str, object]:
@@ -507,10 +514,12 @@ def hop_statistics(hops: list[Hop], D: float, u_tau: float) -> dict[str, object]
     dict
         ``count`` (number of hops), ``D``, ``u_tau`` and, for each name in
         :data:`HOP_QUANTITIES` (λ_s/D, h_s/D, u_s/u_τ, t_s u_τ/D, θ_out, θ_in in degrees,
-        μ_d), a dict ``{"mean", "std", "n"}``. The standard deviation is the population
-        one (``ddof=0``, numpy's default). Non-finite values (e.g. an undefined μ_d) are
-        left out of that quantity (``n`` counts the rest); with no values, mean and std
-        are NaN and ``n`` is 0.
+        μ_d), a dict ``{"mean", "std", "n", "stderr"}``. The standard deviation is the
+        population one (``ddof=0``, numpy's default); ``stderr`` is the standard error of
+        the mean, the hops taken as independent events
+        (:func:`~saltation_cli.stats.uncertainty.standard_error`; NaN for n < 2).
+        Non-finite values (e.g. an undefined μ_d) are left out of that quantity (``n``
+        counts the rest); with no values, mean, std and stderr are NaN and ``n`` is 0.
     """
     columns = {
         "length_over_D": [h.length / D for h in hops],
@@ -560,7 +569,8 @@ def table_ii_rows(stats: dict[str, object]) -> list[dict[str, object]]:
         One row per quantity (λ_s/D, h_s/D, u_s/u_τ, t_s u_τ/D, θ_out, θ_in, μ_d), with
         keys ``quantity`` (the :data:`HOP_QUANTITIES` name), ``label`` (Table II symbol),
         ``this_run`` (``"mean ± std"``, 3 significant digits), ``this_run_mean``,
-        ``this_run_std``, ``this_run_n`` and one key per name in :data:`PAPER_SOURCES`
+        ``this_run_std``, ``this_run_n``, ``this_run_stderr`` (the standard error of the
+        mean) and one key per name in :data:`PAPER_SOURCES`
         holding that source's value as text, with the digits printed in the paper (``"–"``
         where not reported). For t_s u_τ/D,
         which Table II lacks, the ``"Ji et al. 2014"`` column holds ``"≈1.8"`` from the
@@ -577,6 +587,7 @@ def table_ii_rows(stats: dict[str, object]) -> list[dict[str, object]]:
             "this_run_mean": entry["mean"],
             "this_run_std": entry["std"],
             "this_run_n": entry["n"],
+            "this_run_stderr": entry["stderr"],
         }
         for source in PAPER_SOURCES:
             if paper_key is None:

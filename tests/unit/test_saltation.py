@@ -253,13 +253,23 @@ def test_hop_statistics_known():
     ]
     stats = hop_statistics(hops, D, U_TAU)
     assert stats["count"] == 2
-    assert stats["length_over_D"] == pytest.approx({"mean": 6.0, "std": 2.0, "n": 2})
-    assert stats["height_over_D"] == pytest.approx({"mean": 1.5, "std": 0.5, "n": 2})
-    assert stats["velocity_over_u_tau"] == pytest.approx({"mean": 3.0, "std": 1.0, "n": 2})
-    assert stats["duration_u_tau_over_D"] == pytest.approx({"mean": 2.0, "std": 1.0, "n": 2})
-    assert stats["takeoff_angle_deg"] == pytest.approx({"mean": 40.0, "std": 10.0, "n": 2})
-    assert stats["incidence_angle_deg"] == pytest.approx({"mean": 15.0, "std": 5.0, "n": 2})
-    assert stats["mu_d"] == pytest.approx({"mean": 0.1, "std": 0.0, "n": 1})
+    assert stats["length_over_D"] == pytest.approx({"mean": 6.0, "std": 2.0, "n": 2, "stderr": 2.0})
+    assert stats["height_over_D"] == pytest.approx({"mean": 1.5, "std": 0.5, "n": 2, "stderr": 0.5})
+    assert stats["velocity_over_u_tau"] == pytest.approx(
+        {"mean": 3.0, "std": 1.0, "n": 2, "stderr": 1.0}
+    )
+    assert stats["duration_u_tau_over_D"] == pytest.approx(
+        {"mean": 2.0, "std": 1.0, "n": 2, "stderr": 1.0}
+    )
+    assert stats["takeoff_angle_deg"] == pytest.approx(
+        {"mean": 40.0, "std": 10.0, "n": 2, "stderr": 10.0}
+    )
+    assert stats["incidence_angle_deg"] == pytest.approx(
+        {"mean": 15.0, "std": 5.0, "n": 2, "stderr": 5.0}
+    )
+    assert stats["mu_d"] == pytest.approx(
+        {"mean": 0.1, "std": 0.0, "n": 1, "stderr": np.nan}, nan_ok=True
+    )
 
     empty = hop_statistics([], D, U_TAU)
     assert empty["count"] == 0
