@@ -13,6 +13,7 @@ from ..conftest import CASES
 
 runner = CliRunner()
 SHIPPED = sorted(CASES.glob("*.toml")) + sorted((CASES / "verify").glob("*.toml"))
+SHIPPED += sorted((CASES / "validation").glob("*.toml"))
 REQUIRED = (
     "u_tau",
     "nu",
