@@ -684,12 +684,12 @@ def _interpolate_rows(flat, base, sx, sy, idx, wts, cnt, p, rx, ry, rz):
     return acc
 
 
-@njit(cache=True, error_model="numpy")
-def _interpolate_roma3(flat, sc, sx, sy, idx, wts, p):
-    """(U_0, U_1, U_2) of a marker of :func:`_fast_roma3`, in 4-lane rows: the products of
-    :func:`_interpolate_rows`, each z lane summed over the rows, then the lanes."""
-    # component 0: rows (0, 3, 5), 1: (1, 2, 5), 2: (1, 3, 4); x offsets carry the
-    # component's base
+@njit(cache=True, error_model="numpy", inline="always")
+def _roma3_stencil(sc, sx, sy, idx, wts, p):
+    """Per component of a marker of :func:`_fast_roma3`: its nine z-row offsets into the
+    flat velocity, its x and y weights and its z weights, as (rows9, wx, wy, wz). Component
+    0 takes rows (0, 3, 5), 1 rows (1, 2, 5), 2 rows (1, 3, 4); the x offsets carry the
+    component's base. Shared by the interpolation and the spreading."""
     zero = np.uint64(0)
     oxf, wxf = _rows3(idx, wts, p, 0, sx, zero)
     oxc1, wxc = _rows3(idx, wts, p, 1, sx, sc)
@@ -700,9 +700,21 @@ def _interpolate_roma3(flat, sc, sx, sy, idx, wts, p):
     kc = np.uint64(idx[p, 5, 0])
     zf = (wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2])
     zc = (wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2])
-    u0 = dot_rows(flat, _rows9(oxf, oyc, kc), _weights9(1.0, wxf, wyc), zc)
-    u1 = dot_rows(flat, _rows9(oxc1, oyf, kc), _weights9(1.0, wxc, wyf), zc)
-    u2 = dot_rows(flat, _rows9(oxc2, oyc, kf), _weights9(1.0, wxc, wyc), zf)
+    return (
+        (_rows9(oxf, oyc, kc), wxf, wyc, zc),
+        (_rows9(oxc1, oyf, kc), wxc, wyf, zc),
+        (_rows9(oxc2, oyc, kf), wxc, wyc, zf),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _interpolate_roma3(flat, sc, sx, sy, idx, wts, p):
+    """(U_0, U_1, U_2) of a marker of :func:`_fast_roma3`, in 4-lane rows: the products of
+    :func:`_interpolate_rows`, each z lane summed over the rows, then the lanes."""
+    c0, c1, c2 = _roma3_stencil(sc, sx, sy, idx, wts, p)
+    u0 = dot_rows(flat, c0[0], _weights9(1.0, c0[1], c0[2]), c0[3])
+    u1 = dot_rows(flat, c1[0], _weights9(1.0, c1[1], c1[2]), c1[3])
+    u2 = dot_rows(flat, c2[0], _weights9(1.0, c2[1], c2[2]), c2[3])
     return u0, u1, u2
 
 
@@ -788,19 +800,10 @@ def _spread_roma3(flat, sc, sx, sy, idx, wts, p, f0, f1, f2):
     """:func:`_spread_rows` of the three components (rows (0, 3, 5), (1, 2, 5), (1, 3, 4))
     for a marker of :func:`_fast_roma3`, in 4-lane rows; the same products and sums per
     grid point, in the same order."""
-    zero = np.uint64(0)
-    oxf, wxf = _rows3(idx, wts, p, 0, sx, zero)
-    oxc1, wxc = _rows3(idx, wts, p, 1, sx, sc)
-    oxc2 = (oxc1[0] + sc, oxc1[1] + sc, oxc1[2] + sc)
-    oyf, wyf = _rows3(idx, wts, p, 2, sy, zero)
-    oyc, wyc = _rows3(idx, wts, p, 3, sy, zero)
-    kf = np.uint64(idx[p, 4, 0])
-    kc = np.uint64(idx[p, 5, 0])
-    zf = (wts[p, 4, 0], wts[p, 4, 1], wts[p, 4, 2])
-    zc = (wts[p, 5, 0], wts[p, 5, 1], wts[p, 5, 2])
-    add_rows(flat, _rows9(oxf, oyc, kc), _weights9(f0, wxf, wyc), zc)
-    add_rows(flat, _rows9(oxc1, oyf, kc), _weights9(f1, wxc, wyf), zc)
-    add_rows(flat, _rows9(oxc2, oyc, kf), _weights9(f2, wxc, wyc), zf)
+    c0, c1, c2 = _roma3_stencil(sc, sx, sy, idx, wts, p)
+    add_rows(flat, c0[0], _weights9(f0, c0[1], c0[2]), c0[3])
+    add_rows(flat, c1[0], _weights9(f1, c1[1], c1[2]), c1[3])
+    add_rows(flat, c2[0], _weights9(f2, c2[1], c2[2]), c2[3])
 
 
 @njit(cache=True, error_model="numpy")
