@@ -398,7 +398,7 @@ def stats(
             console.err.print(f"[bold red]error[/]: {exc}")
             raise typer.Exit(EXIT_BAD_INPUT) from None
     if as_json:
-        _emit_json({**result.summary, "files": [str(p) for p in written]})
+        _emit_json({**result.summary, "table_ii": result.table, "files": [str(p) for p in written]})
         return
     console.out.print(console.stats_tables(result.summary, result.table))
     for path in written:

@@ -162,6 +162,7 @@ class ProgressLines:
         self._phase = None
         self._phase_wall = self._last
         self._phase_n0 = 0
+        self._phase_t = None  # simulated time when this process began the phase
         self._compile_label = None  # the phase whose compilation was announced
 
     def line(self, label, n, t, dt, cfl, t0, t_end, extras=None) -> str:
@@ -169,7 +170,9 @@ class ProgressLines:
         elapsed = now - self._phase_wall
         done = n - self._phase_n0
         rate = done / elapsed if elapsed > 0 else 0.0
-        frac = (t - t0) / (t_end - t0) if t_end > t0 else 1.0
+        # the rate of this process: after a restart the phase began before it did
+        start = t0 if self._phase_t is None else max(t0, self._phase_t)
+        frac = (t - start) / (t_end - start) if t_end > start else 1.0
         eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
         when = f"t/T {t / self.big_t:8.3f}" if self.big_t else f"t {t:10.4g} s"
         text = (
@@ -183,14 +186,15 @@ class ProgressLines:
             text += f"  moving {info['moving']}"
         return text
 
-    def _phase_change(self, label, n) -> bool:
+    def _phase_change(self, label, n, t=None) -> bool:
         if label == self._phase:
             return False
         self._phase, self._phase_wall, self._phase_n0 = label, self._clock(), n - 1
+        self._phase_t = t
         return True
 
     def __call__(self, label, n, t, dt, cfl, t0, t_end, extras=None) -> None:
-        self._phase_change(label, n)
+        self._phase_change(label, n, t)
         now = self._clock()
         if now - self._last < self.interval and t < t_end:
             return
@@ -233,7 +237,7 @@ class LiveProgress(ProgressLines):
     def __call__(self, label, n, t, dt, cfl, t0, t_end, extras=None) -> None:
         from rich.text import Text
 
-        self._phase_change(label, n)
+        self._phase_change(label, n, t)
         self._keep_last_line(label)
         now = self._clock()
         if now - self._last < self.interval and t < t_end:
@@ -285,7 +289,27 @@ def stats_tables(summary: dict, table: list[dict]):
     flux = summary.get("flux") or {}
     t1.add_row("phi (flux profile)", _fmt(flux.get("phi_profile")))
     t1.add_row("phi (mean particle velocities)", _fmt(flux.get("phi_particles")))
+    hist = flux.get("phi_particles_histories")
+    if hist:
+        t1.add_row("phi (particle histories)", f"{hist['mean']:.4g} ± {hist['stderr']:.2g}")
     t1.add_row("bed-load layer height / D", _fmt(summary.get("bedload_layer_height_over_D")))
+    t1.add_row("bed-load layer height / h", _fmt(summary.get("bedload_layer_height_over_h")))
+    for tag, peak in (summary.get("u_rms_peak") or {}).items():
+        t1.add_row(
+            f"u_rms / u_tau near-bed peak ({tag.replace('_', ' ')})",
+            f"{peak['value']:.3g} at Y/h {peak['Y_over_h']:.3g}",
+        )
+    share = summary.get("fluid_stress_share")
+    if share:
+        t1.add_row("fluid share of the shear stress at P1", _fmt(share["at_crest"]))
+        t1.add_row(
+            "  at the two-phase stress peak",
+            f"{share['at_two_phase_peak']:.3g} at Y/h {share['two_phase_peak_Y_over_h']:.3g}",
+        )
+    om = summary.get("omega_z_plateau")
+    if om:
+        lo, hi = om["Y_over_h_range"]
+        t1.add_row("omega_z D / u_tau plateau", f"{om['value']:.3g} (Y/h {lo:.2g} – {hi:.2g})")
     parts = [t1]
     if table:
         parts.append(saltation_table(summary, table))

@@ -14,6 +14,9 @@ fluxes) and the particle histories (``particles.csv``), and derives:
 - the sediment flux phi both ways (integral of the flux density; sum of mean particle
   velocities), and phi(t) of the particle histories over the two-phase window with its
   batch-means standard error (:mod:`saltation_cli.stats.uncertainty`);
+- the near-bed u_rms peaks, the two-phase fluid's share of the single-phase total
+  shear stress at P1 and at its stress peak, and the omega_z D / u_tau plateau of the
+  particles (:mod:`saltation_cli.stats.profile_metrics`);
 - saltations (:mod:`saltation_cli.stats.saltation`) and their statistics beside the
   paper's Table II: the paper's rule (vertical velocity from - to +, upward contact
   force above ``threshold`` x the submerged weight at the start), and a hop height above
@@ -35,6 +38,7 @@ import numpy as np
 
 from saltation_cli.config.resolve import ResolvedCase
 from saltation_cli.stats.loglaw import bed_shear_stress, fit_rough_log_law
+from saltation_cli.stats.profile_metrics import plateau, profile_peak, stress_share
 from saltation_cli.stats.saltation import (
     HOP_QUANTITIES,
     Trajectories,
@@ -204,6 +208,7 @@ def analyse_run(
     tau_b = bed_shear_stress(base["total_stress"], base["y"], yb)
     summary["bed_shear_stress"] = case.fluid.density * tau_b  # [Pa]
     summary["u_tau_at_yb"] = float(np.sqrt(max(tau_b, 0.0)))
+    summary.update(_profile_features(fluid1, fluid2, parts, u_tau, yb, k, height - yb, diameter))
     traj, hydro = (None, None)
     hops, table = [], []
     if mat is not None:
@@ -223,6 +228,7 @@ def analyse_run(
         top = float(traj.position[..., 1][moving].max()) if moving.any() else None
         summary["bedload_layer_height"] = None if top is None else top - yb
         summary["bedload_layer_height_over_D"] = None if top is None else (top - yb) / diameter
+        summary["bedload_layer_height_over_h"] = None if top is None else (top - yb) / (height - yb)
         candidates = detect_hops(traj, threshold=threshold)
         hops = [h for h in candidates if h.height > min_height * diameter]
         stats = hop_statistics(hops, diameter, u_tau)
@@ -242,6 +248,40 @@ def analyse_run(
                 summary.setdefault("flux", {})["phi_particles_histories"] = phi
         table = table_ii_rows(stats)
     return RunAnalysis(summary, fluid1, fluid2, parts, traj, hydro, hops, table)
+
+
+def _profile_features(fluid1, fluid2, parts, u_tau, yb, k, depth, diameter) -> dict:
+    """The paper's scalar profile features (:mod:`saltation_cli.stats.profile_metrics`):
+    near-bed u_rms peaks, the two-phase fluid's share of the shear stress at P1 and at
+    its stress peak, and the omega_z plateau; heights as Y / h = (y - yb) / h."""
+    out: dict = {}
+    top = yb + 0.5 * depth  # the near-bed half of the flow
+    peaks = {}
+    for tag, prof in (("single_phase", fluid1), ("two_phase", fluid2)):
+        if prof is not None:
+            value, y_peak = profile_peak(prof["y"], prof["u_rms"] / u_tau, 0.0, top)
+            peaks[tag] = {"value": value, "Y_over_h": (y_peak - yb) / depth}
+    if peaks:
+        out["u_rms_peak"] = peaks
+    if fluid1 is not None and fluid2 is not None:
+        y = fluid1["y"]
+        _, y_peak = profile_peak(y, fluid2["total_stress"], yb, top)
+        out["fluid_stress_share"] = {
+            "at_crest": stress_share(y, fluid2["total_stress"], fluid1["total_stress"], k),
+            "crest_Y_over_h": (k - yb) / depth,
+            "at_two_phase_peak": stress_share(
+                y, fluid2["total_stress"], fluid1["total_stress"], y_peak
+            ),
+            "two_phase_peak_Y_over_h": (y_peak - yb) / depth,
+        }
+    if parts is not None and diameter is not None:
+        p = plateau(parts["y"], parts["Oz"] * diameter / u_tau, parts["n"], k)
+        out["omega_z_plateau"] = {
+            "value": p["value"],
+            "Y_over_h_range": [(p["y_low"] - yb) / depth, (p["y_high"] - yb) / depth],
+            "bins": p["bins"],
+        }
+    return out
 
 
 def flux_from_histories(

@@ -474,6 +474,9 @@ def test_stats_of_a_run_writes_tables_profiles_and_figures(reference, tmp_path):
         assert np.isfinite(summary["loglaw"][key])
     assert summary["flux"]["phi_profile"] == pytest.approx(summary["flux"]["phi_particles"])
     assert "bedload_layer_height" in summary and "count" in summary["saltation"]
+    assert len(summary["table_ii"]) == 7  # every Table II row, also in the JSON
+    assert np.isfinite(summary["u_rms_peak"]["two_phase"]["value"])
+    assert "omega_z_plateau" in summary
     out = run / "stats"
     for name in ("summary.json", "table_ii.csv", "statistics.h5"):
         assert (out / name).exists()
