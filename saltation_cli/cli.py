@@ -183,47 +183,28 @@ def _run_into(rc, case_path: Path, target: Path, threads: int) -> None:
 
 
 def _drive(rc, run_dir, threads: int, resume, locked: bool = False) -> None:
-    """Run (or continue) the pipeline under the run's lock, with SIGINT/SIGTERM written
-    to a checkpoint (exit 130/143) and a blow-up reported (exit 1, last checkpoint kept)."""
-    import signal
+    """Run (or continue) the pipeline (:func:`saltation_cli.phases.session.drive`) and say
+    how it ended: interrupted (exit 130/143, a checkpoint written), failed (exit 1, the
+    last checkpoint kept) or finished."""
+    from saltation_cli.phases.session import drive
 
-    from saltation_cli.phases.pipeline import Interrupted, Pipeline, StopRequest
-    from saltation_cli.simulation import RunFailure
-
-    if not locked:
-        run_dir.lock()
-    stop = StopRequest()
-    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     progress = console.run_progress(rc.scales.big_t)
     try:
-        pipeline = Pipeline(rc, run_dir, threads, progress, stop, progress.compiling)
-        run_dir.manifest["status"] = "running"
-        run_dir.write_manifest()
-        pipeline.run(resume)
-    except Interrupted as exc:
-        run_dir.manifest["status"] = "interrupted"
-        run_dir.write_manifest()
-        run_dir.log(str(exc))
-        console.err.print(
-            f"[yellow]interrupted[/]: checkpoint {exc.checkpoint.name} written;"
-            f" continue with: saltate restart {run_dir.path}"
-        )
-        raise typer.Exit(128 + exc.signum) from None
-    except RunFailure as exc:
-        run_dir.manifest["status"] = "failed"
-        run_dir.manifest["failure"] = str(exc)
-        run_dir.write_manifest()
-        run_dir.log(f"failed: {exc}")
-        last = run_dir.manifest.get("last_checkpoint")
-        kept = f"; the last good checkpoint is {last}" if last else ""
-        console.err.print(f"[bold red]run failed[/]: {exc}{kept}")
-        raise typer.Exit(EXIT_FAILURE) from None
+        outcome = drive(rc, run_dir, threads, resume, progress, progress.compiling, locked=locked)
     finally:
         progress.close()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        run_dir.unlock()
-    compiled = pipeline.compile_time.seconds
+    if outcome.status == "interrupted":
+        console.err.print(
+            f"[yellow]interrupted[/]: checkpoint {outcome.checkpoint.name} written;"
+            f" continue with: saltate restart {run_dir.path}"
+        )
+        raise typer.Exit(128 + outcome.signum)
+    if outcome.status == "failed":
+        last = outcome.last_checkpoint
+        kept = f"; the last good checkpoint is {last}" if last else ""
+        console.err.print(f"[bold red]run failed[/]: {outcome.failure}{kept}")
+        raise typer.Exit(EXIT_FAILURE)
+    compiled = outcome.compile_seconds
     note = ""
     if compiled >= 1.0:
         note = f" (numba kernels compiled in {compiled:.0f} s; later runs load them from the cache)"
@@ -249,71 +230,28 @@ def restart(
     ] = None,
 ) -> None:
     """Continue an interrupted run from its newest valid checkpoint."""
-    from saltation_cli.config.loading import read_case_file
-    from saltation_cli.config.resolve import resolve_case
-    from saltation_cli.io.checkpoint import (
-        CheckpointError,
-        newest_valid,
-        read_checkpoint,
-        set_aside_after,
-    )
-    from saltation_cli.io.run_directory import RunDirectory, RunDirectoryError, physics_hash
-
-    def refuse(message: str) -> None:
-        console.err.print(f"[bold red]error[/]: {message}")
-        raise typer.Exit(EXIT_BAD_INPUT)
+    from saltation_cli.io.checkpoint import CheckpointError
+    from saltation_cli.io.run_directory import RunDirectoryError
+    from saltation_cli.phases.session import RestartRefused, restart_point
 
     try:
-        run = RunDirectory.open(run_dir)
-    except RunDirectoryError as exc:
-        refuse(str(exc))
-    case_path = run.path / "case.toml"
-    base = Path(run.manifest.get("case_dir") or run.path)
-    try:
-        rc = resolve_case(read_case_file(case_path), base if base.is_dir() else run.path)
+        point = restart_point(run_dir, from_checkpoint, allow_changes)
     except CaseError as exc:
-        _bad_case(exc, False, case_path)
-    recorded = run.manifest.get("case_physics")
-    if recorded is not None and physics_hash(rc.case) != recorded and not allow_changes:
-        refuse(
-            f"{case_path} was changed in a way that alters the physics since the run began"
-            " (only [output] and [run] threads may change); undo the change, or pass"
-            " --allow-changes to continue with it"
-        )
-    try:
-        if from_checkpoint is not None:
-            path = from_checkpoint  # as given, in the run directory, or in its checkpoints
-            for candidate in (
-                run.path / from_checkpoint,
-                run.path / "checkpoints" / from_checkpoint,
-            ):
-                if not path.exists() and candidate.exists():
-                    path = candidate
-            groups, meta = read_checkpoint(path)
-            skipped = []
-        else:
-            path, groups, meta, skipped = newest_valid(run.path / "checkpoints")
-    except CheckpointError as exc:
-        refuse(str(exc))
-    if run.manifest.get("status") == "finished" and from_checkpoint is None:
+        _bad_case(exc, False, Path(run_dir) / "case.toml")
+    except (RunDirectoryError, CheckpointError, RestartRefused) as exc:
+        console.err.print(f"[bold red]error[/]: {exc}")
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+    run, rc = point.run, point.rc
+    if point.finished:
         console.err.print(f"saltate restart: {run.path} has finished; nothing to do")
         return
-    try:
-        run.lock()  # before anything in the run directory changes
-    except RunDirectoryError as exc:
-        refuse(str(exc))
-    for bad, reason in skipped:
+    for bad, reason in point.skipped:
         console.err.print(f"[yellow]warning[/]: skipping checkpoint {bad.name}: {reason}")
-        run.log(f"restart: skipped {bad.name}: {reason}")
-    # checkpoints after the one continued (skipped damaged ones, or a branch abandoned by
-    # --from) would sort before the new ones: set them aside, not deleted
-    for later in set_aside_after(run.path / "checkpoints", path):
+    for later in point.set_aside:
         console.err.print(f"saltate restart: {later.name} set aside in checkpoints/superseded/")
-        run.log(f"restart: set aside {later.name} (after the checkpoint continued)")
     n_threads = _set_threads(threads if threads is not None else rc.case.run.threads)
-    run.log(f"restart from {path.name}")
-    console.err.print(f"saltate restart: {run.path} from {path.name}")
-    _drive(rc, run, n_threads, (groups, meta), locked=True)
+    console.err.print(f"saltate restart: {run.path} from {point.path.name}")
+    _drive(rc, run, n_threads, (point.groups, point.meta), locked=True)
 
 
 @app.command()
@@ -410,8 +348,8 @@ def _stats_of_trajectories(
 ):
     import numpy as np
 
+    from saltation_cli.stats.report import saltation_summary
     from saltation_cli.stats.saltation import (
-        HOP_QUANTITIES,
         detect_hops,
         hop_statistics,
         read_trajectories,
@@ -435,13 +373,7 @@ def _stats_of_trajectories(
     summary = {
         "trajectories": str(path),
         "force_criterion": force,
-        "saltation": {
-            "count": st["count"],
-            "candidates_paper_rule": len(candidates),
-            "threshold": threshold,
-            "min_height_over_D": min_height,
-            **{q: {"mean": st[q]["mean"], "std": st[q]["std"]} for q in HOP_QUANTITIES},
-        },
+        "saltation": saltation_summary(st, len(candidates), threshold, min_height),
     }
     if as_json:
         _emit_json(summary)

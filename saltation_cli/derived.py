@@ -15,8 +15,8 @@ from saltation_cli import cost
 from saltation_cli.config.particles import AllFixed, AllMobile
 from saltation_cli.config.phases import TIMED_KINDS
 from saltation_cli.config.resolve import ResolvedCase
+from saltation_cli.config.scales import velocity_scale
 
-KAPPA = 0.41
 CONTACTS_PER_PARTICLE = 6  # a dense bed: coordination number about 6
 
 
@@ -24,35 +24,6 @@ def markers_per_sphere(diameter: float, dx: float) -> int:
     """Uhlmann's marker count pi/3 (12 (R/dx)^2 + 1), rounded."""
     r = 0.5 * diameter / dx
     return round(math.pi / 3.0 * (12.0 * r * r + 1.0))
-
-
-def velocity_scale(rc: ResolvedCase) -> tuple[float | None, str]:
-    """An estimate of the largest fluid velocity [m/s], for the CFL number and dt."""
-    case = rc.case
-    u_tau, h = rc.scales.u_tau, rc.scales.h
-    nu = case.fluid.kinematic_viscosity
-    if case.forcing.bulk_velocity is not None:
-        return 1.5 * case.forcing.bulk_velocity, "1.5 U_b"
-    if u_tau is not None and h is not None:
-        re_h = u_tau * h / nu
-        laminar = 0.5 * re_h  # parabola: u_max = f h^2 / (2 nu), the bound for a given force
-        turbulent = math.log(re_h) / KAPPA + 5.5 if re_h > 1.0 else laminar
-        return u_tau * min(laminar, turbulent), "u_tau min(Re_h+/2, ln(Re_h+)/0.41 + 5.5)"
-    if case.particles is not None:
-        m = case.particles.material
-        g = math.hypot(*case.gravity.acceleration)
-        s = m.density / case.fluid.density
-        if g > 0 and s != 1.0:
-            stokes = abs(s - 1.0) * g * m.diameter**2 / (18.0 * nu)
-            newton = math.sqrt(4.0 / 3.0 * abs(s - 1.0) * g * m.diameter / 0.44)
-            return min(stokes, newton), "sphere terminal velocity (Stokes or Newton drag)"
-        speeds = []
-        source = case.particles.source
-        for sphere in getattr(source, "spheres", []):
-            speeds.append(math.hypot(*sphere.velocity))
-        if speeds and max(speeds) > 0:
-            return max(speeds), "largest initial sphere speed"
-    return None, "no velocity scale"
 
 
 def viscous_dt_limit(spacing, nu: float) -> float:
@@ -153,7 +124,7 @@ def _particles(rc: ResolvedCase, out: dict[str, Any], dx: float | None) -> None:
 
 def _time_and_cost(rc: ResolvedCase, out: dict[str, Any]) -> None:
     case = rc.case
-    u_max, basis = velocity_scale(rc)
+    u_max, basis = velocity_scale(rc.case, rc.scales)
     dns = rc.dns_cells
     dt = _time_step(rc, dns, u_max) if dns else None
     out["velocity_scale"] = u_max

@@ -10,13 +10,14 @@ import numpy as np
 from saltation_cli.bed.build import build_bed
 from saltation_cli.config.particles import InlineSource
 from saltation_cli.config.resolve import ResolvedCase
-from saltation_cli.derived import velocity_scale
+from saltation_cli.config.scales import velocity_scale
 from saltation_cli.fluid import initial
 from saltation_cli.fluid.les import CLOSURES, get_closure
 from saltation_cli.fluid.navier_stokes import FluidSolver
 from saltation_cli.grid import StaggeredGrid
 from saltation_cli.particles.coupling import ImmersedSpheres
 from saltation_cli.particles.dem import DEM
+from saltation_cli.particles.material import ContactMaterial
 from saltation_cli.state import FlowState, ParticleState
 
 
@@ -148,7 +149,8 @@ class ParticleFluidModel(FluidModel):
         """
         self.particles.fixed[...] = self.free_fixed
         self.held = False
-        self.coupling = couple(self.rc, self.solver, self.state, self.particles, layout)
+        self.coupling = couple(self.rc, self.grid, self.state, self.particles, layout)
+        self.solver = self.solver.with_immersed(self.coupling)
 
     @classmethod
     def from_case(
@@ -175,10 +177,10 @@ class ParticleFluidModel(FluidModel):
         free_fixed = particles.fixed.copy()
         if hold:
             particles.fixed[...] = True
-        coupling = couple(rc, fluid.solver, fluid.state, particles, layout)
+        coupling = couple(rc, fluid.grid, fluid.state, particles, layout)
         return cls(
             fluid.grid,
-            fluid.solver,
+            fluid.solver.with_immersed(coupling),
             fluid.state,
             particles,
             coupling,
@@ -189,9 +191,15 @@ class ParticleFluidModel(FluidModel):
 
 
 def couple(
-    rc: ResolvedCase, solver: FluidSolver, state: FlowState, particles: ParticleState, layout=None
+    rc: ResolvedCase,
+    grid: StaggeredGrid,
+    state: FlowState,
+    particles: ParticleState,
+    layout=None,
 ) -> ImmersedSpheres:
-    """The DEM (for mobile spheres) and the IBM coupling of ``particles`` to ``solver``.
+    """The DEM (for mobile spheres) and the IBM coupling of ``particles`` to the flow on
+    ``grid``, started on ``state``'s velocity (a solver takes it as its immersed forcing:
+    :meth:`~saltation_cli.fluid.navier_stokes.FluidSolver.with_immersed`).
 
     The markers are laid out at ``layout`` (positions; default: the particles' own) and
     then moved to the particles' positions: a coupling rebuilt from a checkpoint keeps the
@@ -202,11 +210,11 @@ def couple(
     rho_f = case.fluid.density
     dem = None
     if not particles.fixed.all():
-        u_ref, _ = velocity_scale(rc)
+        u_ref, _ = velocity_scale(case, rc.scales)
         dem = DEM(
             tuple(case.domain.lengths),
-            solver.grid.faces,
-            material,
+            grid.faces,
+            ContactMaterial.from_config(material),
             impact_speed=max(2.0 * (u_ref or 0.0), 1.0e-3),
             steps_per_contact=case.numerics.dem_steps_per_contact,
             fluid_viscosity=rho_f * case.fluid.kinematic_viscosity,
@@ -221,7 +229,7 @@ def couple(
         current = particles.position.copy()
         particles.position[...] = layout
     coupling = ImmersedSpheres(
-        solver.grid,
+        grid,
         particles,
         dem,
         rho_f=rho_f,
@@ -237,7 +245,6 @@ def couple(
         particles.position[...] = current
         coupling.layout = layout.copy()
         coupling.refresh()
-    solver.immersed = coupling
     coupling.start(state.vel)
     return coupling
 

@@ -12,47 +12,83 @@ from saltation_cli.config.numerics import Numerics
 
 _END_TOL = 1e-6  # a remaining interval below this fraction of dt ends the phase
 
+StepCallback = Callable[[int, float, float], None]  # (step in phase, time, dt)
+
 
 class RunFailure(RuntimeError):
     """The run cannot go on (blow-up); the message names step, time and field."""
 
 
-@dataclass
-class Trigger:
-    """A :class:`Schedule` made concrete: fires every N steps, every interval, or wall time."""
+class Scheduled:
+    """Something done on a :class:`~saltation_cli.config.base.Schedule` while a phase runs:
+    an output writer (:mod:`saltation_cli.io.writers`) or a :class:`Callback`.
 
-    every_steps: int | None = None
-    every_seconds: float | None = None
-    every_wall: float | None = None
-    _next_time: float = 0.0
-    _next_wall: float = 0.0
+    The case's schedule says how often (every N steps, every simulated interval, every wall
+    interval); this object holds where it stands: the simulated time (and wall time) it
+    fires at next, which a checkpoint keeps (:meth:`state`, :meth:`restore`) so that a
+    restarted phase writes at the same steps. Subclasses set ``name`` (the key in a
+    checkpoint) and define :meth:`write`; those with more running state (statistics sums)
+    extend :meth:`state` and :meth:`restore`.
 
-    @classmethod
-    def from_schedule(cls, schedule: Schedule, big_t: float | None, t0: float) -> Trigger:
-        """``every_T`` needs ``big_t`` (T = d / u_tau) [s]; ``t0`` is the phase start."""
+    Parameters
+    ----------
+    schedule : the case's schedule.
+    big_t : T = d / u_tau [s], for ``every_T`` (None without a friction velocity).
+    t0 : the simulated time the phase starts at [s].
+    """
+
+    name = "scheduled"
+
+    def __init__(self, schedule: Schedule, big_t: float | None, t0: float) -> None:
         seconds = schedule.every_seconds
         if schedule.every_T is not None:
             seconds = schedule.every_T * big_t
-        trig = cls(schedule.every_steps, seconds, schedule.every_wall_seconds)
-        trig._next_time = t0 + (seconds or 0.0)
-        trig._next_wall = time.monotonic() + (schedule.every_wall_seconds or 0.0)
-        return trig
+        self.every_steps = schedule.every_steps
+        self.every_seconds = seconds
+        self.every_wall = schedule.every_wall_seconds
+        self.next_time = t0 + (seconds or 0.0)
+        self.next_wall = time.monotonic() + (schedule.every_wall_seconds or 0.0)
 
     def due(self, step: int, t: float) -> bool:
         """Whether it fires after step number ``step`` (counted in the phase) at time ``t``."""
         if self.every_steps is not None:
             return step % self.every_steps == 0
         if self.every_seconds is not None:
-            if t >= self._next_time * (1 - 1e-12):
-                while self._next_time <= t * (1 + 1e-12):
-                    self._next_time += self.every_seconds
+            if t >= self.next_time * (1 - 1e-12):
+                while self.next_time <= t * (1 + 1e-12):
+                    self.next_time += self.every_seconds
                 return True
             return False
         now = time.monotonic()
-        if now >= self._next_wall:
-            self._next_wall = now + self.every_wall
+        if now >= self.next_wall:
+            self.next_wall = now + self.every_wall
             return True
         return False
+
+    def write(self, step: int, t: float, dt: float) -> None:
+        """Do it (after step ``step``, at time ``t``, the step having been ``dt``)."""
+        raise NotImplementedError
+
+    def state(self) -> tuple[dict, dict]:
+        """(arrays, meta) of the running state beyond the next time (none here)."""
+        return {}, {}
+
+    def restore(self, next_time: float, arrays: dict | None = None, meta: dict | None = None):
+        """Continue from a checkpoint: the next time it fires (and :meth:`state`'s)."""
+        self.next_time = float(next_time)
+
+
+class Callback(Scheduled):
+    """A function ``fn(step, t, dt)`` on a schedule (verification cases, tests)."""
+
+    name = "callback"
+
+    def __init__(self, schedule: Schedule, fn: StepCallback, big_t=None, t0: float = 0.0):
+        super().__init__(schedule, big_t, t0)
+        self.fn = fn
+
+    def write(self, step: int, t: float, dt: float) -> None:
+        self.fn(step, t, dt)
 
 
 @dataclass
@@ -65,14 +101,11 @@ class PhaseResult:
     wall_seconds: float
 
 
-StepCallback = Callable[[int, float, float], None]  # (step in phase, time, dt)
-
-
 def advance(
     model,
     duration: float,
     numerics: Numerics,
-    callbacks: list[tuple[Trigger, StepCallback]] = (),
+    outputs: list[Scheduled] = (),
     progress: Callable[[int, float, float, float], None] | None = None,
     *,
     steps_done: int = 0,
@@ -85,7 +118,8 @@ def advance(
     ``numerics.max_cfl``. A phase continued from a checkpoint passes the steps it had done
     (``steps_done``, so that step schedules keep their phase) and its end time ``t_end``
     (then ``duration`` is ignored): the steps taken are those of an uninterrupted phase.
-    ``after_step(n)`` runs after the callbacks of step n (checkpoints, interruptions).
+    ``outputs`` are written in their order after each step they are due at;
+    ``after_step(n)`` runs after them (checkpoints, interruptions).
     """
     state = model.state
     solver = model.solver
@@ -116,9 +150,9 @@ def advance(
                 f"blow-up at step {state.clock.step}, t = {state.clock.time:.6g} s: CFL"
                 f" {cfl:.3g} exceeds numerics.max_cfl = {numerics.max_cfl:g} (velocity field)"
             )
-        for trigger, fn in callbacks:
-            if trigger.due(n, state.clock.time):
-                fn(n, state.clock.time, dt)
+        for output in outputs:  # in order: a checkpoint's file sizes follow the writes
+            if output.due(n, state.clock.time):
+                output.write(n, state.clock.time, dt)
         if progress is not None:
             progress(n, state.clock.time, dt, cfl)
         if after_step is not None:

@@ -58,14 +58,15 @@ def main(n: int, phi: float, retraction: float, sweeps: int) -> float:
     dt = 0.4 / (2 * nu * 3 / grid.spacing[0] ** 2)
     t0, previous = time.time(), 0.0
     for step in range(1, 400_001):
-        h = solver.rhs(state.vel)
-        a, b = (1.5, -0.5) if state.has_history else (1.0, 0.0)
-        axpy_update(state.vel, dt, a, h, b, state.rhs_old, solver.body_force, solver.ranges)
+        history = solver.scheme
+        h = solver.rhs(state.vel, history.rhs)
+        a, b = (1.5, -0.5) if history.has_history else (1.0, 0.0)
+        axpy_update(state.vel, dt, a, h, b, history.rhs_old, solver.body_force, solver.ranges)
         force[...] = 0.0
         direct_forcing(state.vel, grid, markers, target, dt, sweeps, KERNEL_ROMA3, force)
         solver.project(state.vel, dt)
-        solver.swap_rhs(state)
-        state.has_history = True
+        history.rhs, history.rhs_old = history.rhs_old, history.rhs
+        history.has_history = True
         if step % 500 == 0:
             u = bulk_velocity(grid, state.vel)
             if abs(u - previous) < 1e-7 * abs(u):

@@ -122,16 +122,17 @@ def _profile(solver, state, dt: float, repeats: int) -> dict[str, float]:
     from saltation_cli.kernels.halo import fill_velocity_halo
 
     vel, n = state.vel, solver.grid.n_cells
-    phi = solver._phi
+    phi = np.empty(solver.grid.cells)
     work = phi.copy()
+    rhs, rhs_old = solver.scheme.rhs, solver.scheme.rhs_old
     parts = {
-        "right-hand side (halo + kernel)": lambda: solver.rhs(vel),
+        "right-hand side (halo + kernel)": lambda: solver.rhs(vel, rhs),
         "  halo fill": lambda: fill_velocity_halo(vel, solver.grid.faces),
         "AB2 update": lambda: op.axpy_update(
-            vel, 0.0, 1.5, solver._rhs, -0.5, state.rhs_old, solver.body_force, solver.ranges
+            vel, 0.0, 1.5, rhs, -0.5, rhs_old, solver.body_force, solver.ranges
         ),
         "divergence": lambda: op.divergence_f2c(vel, solver.inv_h, 1.0, solver.wrap, work),
-        "pressure solve": lambda: solver.poisson.solve(work, out=phi),
+        "pressure solve": lambda: solver.pressure.solve(work, out=phi),
         "gradient correction": lambda: op.subtract_gradient_c2f(
             vel, phi, 0.0, solver.inv_h, solver.ranges
         ),

@@ -137,8 +137,9 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
         retraction=ibm.retraction,
         skip_buried=ibm.skip_buried_markers,
     )
-    laden = FluidSolver(grid, nu, body_force=force, scheme=scheme, workers=threads)
-    laden.immersed = coupling
+    laden = FluidSolver(
+        grid, nu, body_force=force, scheme=scheme, workers=threads, immersed=coupling
+    )
     l_state = fresh_flow()
     coupling.start(l_state.vel)
     parts = {"fluid": 0.0, "ibm forcing": 0.0, "loads and inner fluid": 0.0, "dem": 0.0}

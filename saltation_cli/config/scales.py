@@ -70,3 +70,32 @@ def flow_scales(case: Case) -> FlowScales:
         cf = 0.073 * re_b**-0.25
         return FlowScales(ub * math.sqrt(cf / 2.0), h, depth, "Dean's correlation from U_b")
     return FlowScales(None, h, depth, "undriven flow: no friction velocity")
+
+
+def velocity_scale(case: Case, scales: FlowScales) -> tuple[float | None, str]:
+    """An estimate of the largest fluid velocity [m/s] and its basis, for the CFL number,
+    dt and the DEM's impact speed."""
+    u_tau, h = scales.u_tau, scales.h
+    nu = case.fluid.kinematic_viscosity
+    if case.forcing.bulk_velocity is not None:
+        return 1.5 * case.forcing.bulk_velocity, "1.5 U_b"
+    if u_tau is not None and h is not None:
+        re_h = u_tau * h / nu
+        laminar = 0.5 * re_h  # parabola: u_max = f h^2 / (2 nu), the bound for a given force
+        turbulent = math.log(re_h) / 0.41 + 5.5 if re_h > 1.0 else laminar
+        return u_tau * min(laminar, turbulent), "u_tau min(Re_h+/2, ln(Re_h+)/0.41 + 5.5)"
+    if case.particles is not None:
+        m = case.particles.material
+        g = math.hypot(*case.gravity.acceleration)
+        s = m.density / case.fluid.density
+        if g > 0 and s != 1.0:
+            stokes = abs(s - 1.0) * g * m.diameter**2 / (18.0 * nu)
+            newton = math.sqrt(4.0 / 3.0 * abs(s - 1.0) * g * m.diameter / 0.44)
+            return min(stokes, newton), "sphere terminal velocity (Stokes or Newton drag)"
+        speeds = []
+        source = case.particles.source
+        for sphere in getattr(source, "spheres", []):
+            speeds.append(math.hypot(*sphere.velocity))
+        if speeds and max(speeds) > 0:
+            return max(speeds), "largest initial sphere speed"
+    return None, "no velocity scale"

@@ -10,6 +10,9 @@ direct pressure solver; :math:`\\nu_e = \\nu` in DNS, :math:`\\nu + \\nu_t` in L
 
 from __future__ import annotations
 
+import copy
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from saltation_cli.fluid.poisson import PoissonSolver
@@ -26,6 +29,9 @@ from saltation_cli.kernels.operators import (
 )
 from saltation_cli.state import FlowState
 
+if TYPE_CHECKING:
+    from saltation_cli.fluid.interfaces import ImmersedForcing, PressureSolver
+
 
 class FluidSolver:
     """Advance a :class:`FlowState` on a :class:`StaggeredGrid`.
@@ -40,8 +46,15 @@ class FluidSolver:
         gradient is recorded in ``state.pressure_gradient``.
     closure : an LES closure from :data:`saltation_cli.fluid.les.CLOSURES`, or None (DNS).
     closure_constant : its model constant (None: the closure's default).
-    scheme : a key of :data:`~saltation_cli.fluid.timesteppers.TIME_SCHEMES`.
-    workers : threads for the FFTs.
+    scheme : a key of :data:`~saltation_cli.fluid.timesteppers.TIME_SCHEMES`; the solver
+        builds the scheme, which owns the history (``solver.scheme``).
+    workers : threads for the FFTs of the default pressure solver.
+    pressure : the pressure solver (:class:`~saltation_cli.fluid.interfaces.PressureSolver`,
+        on the interior cells); default the direct
+        :class:`~saltation_cli.fluid.poisson.PoissonSolver` of ``grid``.
+    immersed : the immersed boundaries
+        (:class:`~saltation_cli.fluid.interfaces.ImmersedForcing`) or None; see
+        :meth:`with_immersed` for a solver with other ones.
     """
 
     def __init__(
@@ -57,6 +70,8 @@ class FluidSolver:
         scheme: str = "ab2",
         workers: int = 1,
         wall_method: str = "tridiagonal",
+        pressure: PressureSolver | None = None,
+        immersed: ImmersedForcing | None = None,
     ) -> None:
         if scheme not in TIME_SCHEMES:
             raise ValueError(f"unknown time scheme {scheme!r}; known: {sorted(TIME_SCHEMES)}")
@@ -64,7 +79,7 @@ class FluidSolver:
             raise ValueError("a constant flow rate needs a periodic x axis")
         self.grid = grid
         self.nu = float(nu)
-        self.scheme = TIME_SCHEMES[scheme]
+        self.scheme = TIME_SCHEMES[scheme](grid)
         self.body_force = np.asarray(body_force, dtype=np.float64)
         self.bulk_velocity = bulk_velocity
         self.closure = closure
@@ -73,16 +88,35 @@ class FluidSolver:
         self.inv_h = 1.0 / np.asarray(grid.spacing)
         self.ranges = grid.ranges()
         self.wrap = grid.wrap()
-        self.poisson = PoissonSolver(
-            grid.cells, grid.spacing, grid.periodic, wall_method=wall_method, workers=workers
-        )
-        self._rhs = grid.new_velocity()
+        if pressure is None:
+            pressure = PoissonSolver(
+                grid.cells, grid.spacing, grid.periodic, wall_method=wall_method, workers=workers
+            )
+        self.pressure = pressure
+        self.immersed = immersed
         self._phi = np.empty(grid.cells)  # divergence, then (in place) the potential
         self._nu_t = grid.new_field() if closure is not None else None
         self.nu_t = self._nu_t
         faces = grid.faces
         self._y_walls = (faces[2] == 1, faces[3] == 1)  # no-slip y faces, for Van Driest
-        self.immersed = None  # an object with force(vel, dt): the immersed boundaries
+
+    def with_immersed(self, immersed: ImmersedForcing | None) -> FluidSolver:
+        """This solver with other immersed boundaries: the same pressure solver, time
+        scheme (and its history) and eddy-viscosity field, shared, not copied."""
+        other = copy.copy(self)
+        other.immersed = immersed
+        return other
+
+    @property
+    def les_built(self) -> bool:
+        """Whether the solver has an LES closure (and its eddy-viscosity field)."""
+        return self._nu_t is not None
+
+    @property
+    def eddy_viscosity_field(self) -> np.ndarray | None:
+        """The eddy-viscosity field of the LES closure (cell centres, ghosts included),
+        also while the closure is switched off (:meth:`set_les`); None without one."""
+        return self._nu_t
 
     def set_les(self, enabled: bool) -> None:
         """Switch the LES closure on or off (a solver built without one stays DNS)."""
@@ -95,11 +129,11 @@ class FluidSolver:
         """The body force per unit mass on each component [m/s^2]."""
         return self.body_force
 
-    def rhs(self, vel: np.ndarray) -> np.ndarray:
-        """Fill ghosts and return the explicit right-hand side h(u) (a work array)."""
+    def rhs(self, vel: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Fill ghosts and write the explicit right-hand side h(u) into ``out`` (returned)."""
         fill_velocity_halo(vel, self.grid.faces)
         if self.nu_t is None:
-            momentum_rhs(vel, self.nu, self.inv_h, self.ranges, self._rhs)
+            momentum_rhs(vel, self.nu, self.inv_h, self.ranges, out)
         else:
             self.closure.eddy_viscosity(
                 vel,
@@ -111,22 +145,18 @@ class FluidSolver:
                 walls=self._y_walls,
             )
             fill_scalar_halo(self.nu_t, self.grid.faces, WALL_ZERO_SIGNS)
-            momentum_rhs_les(vel, self.nu, self.nu_t, self.inv_h, self.ranges, self._rhs)
-        return self._rhs
+            momentum_rhs_les(vel, self.nu, self.nu_t, self.inv_h, self.ranges, out)
+        return out
 
     def immersed_forcing(self, vel: np.ndarray, dt: float) -> None:
         """Let the immersed boundaries (if any) force the predictor ``vel`` over ``dt``.
 
         Called by the time schemes between the explicit update and the projection; the
-        forcing object (``self.immersed``, e.g.
+        forcing object (``immersed``, e.g.
         :class:`saltation_cli.particles.coupling.ImmersedSpheres`) updates ``vel`` in place.
         """
         if self.immersed is not None:
             self.immersed.force(vel, dt)
-
-    def swap_rhs(self, state: FlowState) -> None:
-        """Keep the right-hand side just computed as the state's history (no copy)."""
-        state.rhs_old, self._rhs = self._rhs, state.rhs_old
 
     def project(self, vel: np.ndarray, scale: float) -> np.ndarray:
         r"""Make ``vel`` divergence-free: solve :math:`\nabla^2\phi = \nabla\cdot u / s`,
@@ -136,7 +166,7 @@ class FluidSolver:
         faces hold zero normal velocity.
         """
         divergence_f2c(vel, self.inv_h, 1.0 / scale, self.wrap, self._phi)
-        self.poisson.solve(self._phi, out=self._phi)
+        self.pressure.solve(self._phi, out=self._phi)
         subtract_gradient_c2f(vel, self._phi, scale, self.inv_h, self.ranges)
         return self._phi
 

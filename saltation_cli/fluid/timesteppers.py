@@ -2,30 +2,53 @@
 
 Each scheme advances a :class:`~saltation_cli.state.FlowState` by one step with a
 :class:`~saltation_cli.fluid.navier_stokes.FluidSolver` providing the explicit right-hand
-side ``h = -div(uu) + div(nu (grad u + grad u^T))`` and the projection.
+side ``h = -div(uu) + div(nu (grad u + grad u^T))`` and the projection. A scheme is built
+per solver (``TIME_SCHEMES[name](grid)``) and owns its history: the right-hand side of the
+previous step (AB2) or stage (RK3) and the work array the next one is written into; the two
+swap after each update (no copy). The protocol is
+:class:`saltation_cli.fluid.interfaces.TimeScheme`.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from saltation_cli.kernels.operators import axpy_update
 
 if TYPE_CHECKING:
+    from saltation_cli.fluid.interfaces import TimeScheme
     from saltation_cli.fluid.navier_stokes import FluidSolver
+    from saltation_cli.grid import StaggeredGrid
     from saltation_cli.state import FlowState
 
 
-class TimeScheme(Protocol):
-    """What every entry of :data:`TIME_SCHEMES` provides."""
+class _History:
+    """The explicit right-hand sides a multistep or low-storage scheme keeps.
 
-    name: str
-    pressure_solves: int
+    ``rhs`` receives the right-hand side of the current step or stage, ``rhs_old`` holds
+    the previous one; ``has_history`` is False until ``rhs_old`` is one.
+    """
 
-    def step(self, solver: FluidSolver, state: FlowState, dt: float) -> None: ...
+    def __init__(self, grid: StaggeredGrid) -> None:
+        self.rhs = grid.new_velocity()
+        self.rhs_old = grid.new_velocity()
+        self.has_history = False
+
+    def _swap(self) -> None:
+        """Keep the right-hand side just used as the history (no copy)."""
+        self.rhs_old, self.rhs = self.rhs, self.rhs_old
+
+    def saved_state(self) -> tuple[dict[str, np.ndarray], dict]:
+        return {"rhs_old": self.rhs_old}, {"has_history": bool(self.has_history)}
+
+    def restore_state(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
+        self.rhs_old[...] = arrays["rhs_old"]
+        self.has_history = bool(meta["has_history"])
 
 
-class AB2:
+class AB2(_History):
     r"""Adams-Bashforth 2 with the pressure treatment of the paper's Eq. (1).
 
     Notes
@@ -52,21 +75,21 @@ class AB2:
     pressure_solves = 1
 
     def step(self, solver: FluidSolver, state: FlowState, dt: float) -> None:
-        h = solver.rhs(state.vel)
-        if state.has_history:
+        h = solver.rhs(state.vel, self.rhs)
+        if self.has_history:
             r = dt / state.clock.dt_prev
             a, b = 1.0 + 0.5 * r, -0.5 * r
         else:
             a, b = 1.0, 0.0
-        axpy_update(state.vel, dt, a, h, b, state.rhs_old, solver.force(state), solver.ranges)
+        axpy_update(state.vel, dt, a, h, b, self.rhs_old, solver.force(state), solver.ranges)
         solver.immersed_forcing(state.vel, dt)
         phi = solver.project(state.vel, dt)
         solver.set_pressure(state, phi, a, b)
-        solver.swap_rhs(state)
-        state.has_history = True
+        self._swap()
+        self.has_history = True
 
 
-class RK3:
+class RK3(_History):
     r"""Low-storage third-order Runge-Kutta of Wray (1990), explicit in every term.
 
     Notes
@@ -92,14 +115,15 @@ class RK3:
         phi = None
         for g, z in zip(self.gamma, self.zeta, strict=True):
             alpha = g + z
-            h = solver.rhs(state.vel)
+            h = solver.rhs(state.vel, self.rhs)
             force = alpha * solver.force(state)
-            axpy_update(state.vel, dt, g, h, z, state.rhs_old, force, solver.ranges)
+            axpy_update(state.vel, dt, g, h, z, self.rhs_old, force, solver.ranges)
             solver.immersed_forcing(state.vel, alpha * dt)
             phi = solver.project(state.vel, alpha * dt)
-            solver.swap_rhs(state)
+            self._swap()
         solver.set_pressure(state, phi, 1.0, 0.0)
-        state.has_history = False  # RK3 needs no history across steps
+        self.has_history = False  # RK3 needs no history across steps (zeta_1 = 0)
 
 
-TIME_SCHEMES: dict[str, TimeScheme] = {"ab2": AB2(), "rk3": RK3()}
+TIME_SCHEMES: dict[str, type[TimeScheme]] = {"ab2": AB2, "rk3": RK3}
+"""Scheme name -> class; ``TIME_SCHEMES[name](grid)`` builds a scheme with its history."""

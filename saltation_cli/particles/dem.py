@@ -47,14 +47,13 @@ import numpy as np
 from saltation_cli.grid import PERIODIC
 from saltation_cli.kernels.dem import contact_loads, substeps
 from saltation_cli.kernels.lubrication import (
-    RANGE,
-    ROUGHNESS,
     elastic_compliance,
     lambda_pair_reference,
     lambda_wall_reference,
 )
 from saltation_cli.kernels.neighbours import build_neighbour_list
 from saltation_cli.particles.contact_laws import CONTACT_LAWS, contact_duration
+from saltation_cli.particles.material import ContactMaterial
 from saltation_cli.state import ParticleState
 
 
@@ -73,7 +72,9 @@ class DEM:
     ----------
     lengths : box (Lx, Ly, Lz) [m].
     faces : six face codes; every non-periodic face is a rigid wall for the spheres.
-    material : an object with the material attributes of ``[particles.material]``.
+    material : the contact parameters, a
+        :class:`~saltation_cli.particles.material.ContactMaterial` (an object with the
+        attribute names of ``[particles.material]`` is read into one).
     impact_speed : the largest relative speed of a contact that must be resolved [m/s].
     steps_per_contact : sub-steps per contact duration (>= 20; 40 keeps elastic impacts
         energy-conserving to 1e-4).
@@ -107,7 +108,9 @@ class DEM:
         self.periodic = np.array([faces[2 * a] == PERIODIC for a in range(3)])
         walls = [(a, side) for a in range(3) if not self.periodic[a] for side in (0, 1)]
         self.walls = np.array(walls, dtype=np.int64).reshape(-1, 2)
-        law = CONTACT_LAWS[str(material.contact_law)]
+        material = ContactMaterial.from_config(material)
+        self.material = material
+        law = CONTACT_LAWS[material.contact_law]
         self.law_id = law.law_id
         self.params = law.parameters(material)
         self.kt_ratio = float(material.tangential_stiffness_ratio)
@@ -116,11 +119,11 @@ class DEM:
         self.impact_speed = float(impact_speed)
         self.steps_per_contact = int(steps_per_contact)
         self.skin = skin
-        self.lubrication = bool(getattr(material, "lubrication", False))
-        self.lub_eps_out = float(getattr(material, "lubrication_range", RANGE))
-        self.lub_eps_in = float(getattr(material, "lubrication_roughness", ROUGHNESS))
+        self.lubrication = bool(material.lubrication)
+        self.lub_eps_out = float(material.lubrication_range)
+        self.lub_eps_in = float(material.lubrication_roughness)
         self.lub_mu = 0.0  # 0: no lubrication correction
-        modulus = getattr(material, "lubrication_elastic_modulus", None)
+        modulus = material.lubrication_elastic_modulus
         # 4 theta of Davis et al.'s elastic cut-off (0: the roughness alone)
         self.lub_compliance = (
             0.0 if modulus is None else elastic_compliance(modulus, material.poisson_ratio)

@@ -42,14 +42,16 @@ PARTICLE_ARRAYS = (
 def model_groups(model: FluidModel) -> tuple[dict[str, dict[str, np.ndarray]], dict]:
     """(groups, meta) of ``model``'s prognostic state (arrays are not copied)."""
     s = model.state
-    groups = {"flow": {"vel": s.vel, "p": s.p, "rhs_old": s.rhs_old}}
-    if model.solver._nu_t is not None:  # the eddy viscosity the next dt limit reads
-        groups["flow"]["nu_t"] = model.solver._nu_t
+    solver = model.solver
+    history, history_meta = solver.scheme.saved_state()
+    groups = {"flow": {"vel": s.vel, "p": s.p, **history}}
+    if solver.les_built:  # the eddy viscosity the next dt limit reads
+        groups["flow"]["nu_t"] = solver.eddy_viscosity_field
     meta = {
         "cells": [int(n) for n in model.grid.cells],
-        "les_built": model.solver._nu_t is not None,
-        "les_on": model.solver.nu_t is not None,
-        "has_history": bool(s.has_history),
+        "les_built": solver.les_built,
+        "les_on": solver.nu_t is not None,
+        **history_meta,
         "pressure_gradient": float(s.pressure_gradient),
         "clock": {"time": s.clock.time, "step": s.clock.step, "dt_prev": s.clock.dt_prev},
     }
@@ -93,10 +95,9 @@ def restore_model(
     s = model.state
     s.vel[...] = flow["vel"]
     s.p[...] = flow["p"]
-    s.rhs_old[...] = flow["rhs_old"]
-    if "nu_t" in flow and model.solver._nu_t is not None:
-        model.solver._nu_t[...] = flow["nu_t"]
-    s.has_history = bool(meta["has_history"])
+    model.solver.scheme.restore_state(flow, meta)
+    if "nu_t" in flow and model.solver.les_built:
+        model.solver.eddy_viscosity_field[...] = flow["nu_t"]
     s.pressure_gradient = float(meta["pressure_gradient"])
     clock = meta["clock"]
     s.clock.time = float(clock["time"])

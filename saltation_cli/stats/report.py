@@ -232,22 +232,29 @@ def analyse_run(
         candidates = detect_hops(traj, threshold=threshold)
         hops = [h for h in candidates if h.height > min_height * diameter]
         stats = hop_statistics(hops, diameter, u_tau)
-        summary["saltation"] = {
-            "count": stats["count"],
-            "candidates_paper_rule": len(candidates),
-            "threshold": threshold,
-            "min_height_over_D": min_height,
-            **{
-                q: {"mean": stats[q]["mean"], "std": stats[q]["std"], "stderr": stats[q]["stderr"]}
-                for q in HOP_QUANTITIES
-            },
-        }
+        summary["saltation"] = saltation_summary(stats, len(candidates), threshold, min_height)
         if two is not None:
             phi = flux_from_histories(traj, rc, two.get("start_time"), two.get("end_time"))
             if phi is not None:
                 summary.setdefault("flux", {})["phi_particles_histories"] = phi
         table = table_ii_rows(stats)
     return RunAnalysis(summary, fluid1, fluid2, parts, traj, hydro, hops, table)
+
+
+def saltation_summary(stats: dict, candidates: int, threshold: float, min_height: float):
+    """The ``saltation`` entry of the summary: the count, the candidates of the paper's
+    rule alone, the criteria, and mean, std and standard error of every hop quantity
+    (:func:`~saltation_cli.stats.saltation.hop_statistics`'s ``stats``)."""
+    return {
+        "count": stats["count"],
+        "candidates_paper_rule": candidates,
+        "threshold": threshold,
+        "min_height_over_D": min_height,
+        **{
+            q: {"mean": stats[q]["mean"], "std": stats[q]["std"], "stderr": stats[q]["stderr"]}
+            for q in HOP_QUANTITIES
+        },
+    }
 
 
 def _profile_features(fluid1, fluid2, parts, u_tau, yb, k, depth, diameter) -> dict:

@@ -7,33 +7,14 @@ relative error and whether it is within the tolerance stated here.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from saltation_cli.config.resolve import load_case
 from saltation_cli.embedded import cases_dir
-from saltation_cli.io.run_directory import RunDirectory
-from saltation_cli.phases.pipeline import run_case
 from saltation_cli.verify.particles import check_bounce, check_ten_cate, check_zick_homsy
-
-
-@dataclass
-class VerifyResult:
-    """One checked quantity."""
-
-    case: str
-    quantity: str
-    measured: float
-    reference: float
-    error: float
-    tolerance: float
-    passed: bool
-    details: dict = field(default_factory=dict)
-
-    def as_dict(self) -> dict:
-        return asdict(self)
+from saltation_cli.verify.result import VerifyResult, run_shipped_case
 
 
 @dataclass(frozen=True)
@@ -50,16 +31,8 @@ class VerifyCase:
         return self.check(self, out_dir, threads)
 
 
-def _run(case: VerifyCase, out_dir: Path, threads: int):
-    path = cases_dir() / "verify" / case.case_file
-    rc = load_case(path)
-    run = RunDirectory.create(out_dir, path.read_text(encoding="utf-8"), rc.case.case.name, threads)
-    model = run_case(rc, run, threads)
-    return rc, run, model
-
-
 def _check_laminar(case: VerifyCase, out_dir: Path, threads: int) -> list[VerifyResult]:
-    rc, _run_dir, model = _run(case, out_dir, threads)
+    rc, _run_dir, model = run_shipped_case(case.case_file, out_dir, threads)
     grid = model.grid
     y = grid.centres(1)[1:-1]
     nu = rc.case.fluid.kinematic_viscosity
@@ -92,7 +65,7 @@ def read_mkm(name: str) -> np.ndarray:
 
 
 def _check_channel180(case: VerifyCase, out_dir: Path, threads: int) -> list[VerifyResult]:
-    rc, run, _model = _run(case, out_dir, threads)
+    rc, run, _model = run_shipped_case(case.case_file, out_dir, threads)
     stats = run.manifest["phases"][-1]
     return compare_channel180(rc, out_dir / stats["profiles"], stats)
 

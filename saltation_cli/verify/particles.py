@@ -2,7 +2,7 @@
 1982), a sphere settling in a box (ten Cate et al. 2002), a sphere bouncing on a wall in
 viscous fluid (Legendre et al. 2005).
 
-Each check returns :class:`~saltation_cli.verify.cases.VerifyResult` rows and writes its
+Each check returns :class:`~saltation_cli.verify.result.VerifyResult` rows and writes its
 measurements (CSV) and, where there is a time history, a PNG plot into the output folder.
 """
 
@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from saltation_cli.config.base import Schedule
 from saltation_cli.config.resolve import ResolvedCase, load_case
 from saltation_cli.embedded import cases_dir
 from saltation_cli.fluid.navier_stokes import FluidSolver, bulk_velocity
@@ -22,8 +23,9 @@ from saltation_cli.grid import StaggeredGrid
 from saltation_cli.io.run_directory import atomic_write_text
 from saltation_cli.model import ParticleFluidModel
 from saltation_cli.particles.coupling import ImmersedSpheres
-from saltation_cli.simulation import Trigger, advance
+from saltation_cli.simulation import Callback, advance
 from saltation_cli.state import FlowState, ParticleState
+from saltation_cli.verify.result import VerifyResult, run_shipped_case
 
 # ----------------------------------------------------------------------------------------
 # Zick & Homsy (1982): simple-cubic array of fixed spheres in Stokes flow
@@ -47,7 +49,6 @@ def zick_homsy_drag(rc: ResolvedCase, phi: float, n: int, threads: int = 1) -> d
     f = case.forcing.body_force[0]
     grid = StaggeredGrid.from_names((n, n, n), (length,) * 3, case.domain.boundaries.names())
     radius = 0.5 * length * (6.0 * phi / math.pi) ** (1.0 / 3.0)
-    solver = FluidSolver(grid, nu, body_force=(f, 0.0, 0.0), workers=threads)
     state = FlowState.zeros(grid)
     spheres = ParticleState.from_arrays(
         [[0.5 * length] * 3], 2.0 * radius, case.particles.material.density, fixed=[True]
@@ -61,7 +62,7 @@ def zick_homsy_drag(rc: ResolvedCase, phi: float, n: int, threads: int = 1) -> d
         sweeps=ibm.forcing_sweeps,
         retraction=ibm.retraction,
     )
-    solver.immersed = coupling
+    solver = FluidSolver(grid, nu, body_force=(f, 0.0, 0.0), workers=threads, immersed=coupling)
     coupling.start(state.vel)
     dt = case.numerics.viscous_limit * 0.8 / (2.0 * nu * 3.0 / grid.spacing[0] ** 2)
     wall0, previous, u = time.perf_counter(), 0.0, 0.0
@@ -90,8 +91,6 @@ def zick_homsy_drag(rc: ResolvedCase, phi: float, n: int, threads: int = 1) -> d
 
 
 def check_zick_homsy(case, out_dir: Path, threads: int) -> list:
-    from saltation_cli.verify.cases import VerifyResult
-
     rc = load_case(cases_dir() / "verify" / case.case_file)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows, results = [], []
@@ -170,8 +169,6 @@ def check_ten_cate(case, out_dir: Path, threads: int) -> list:
     no plateau of ``PLATEAU_MIN_SECONDS`` fails the check) and the box's largest speed is
     reported beside it; otherwise (E2) the largest speed in the box is compared.
     """
-    from saltation_cli.verify.cases import VerifyResult
-
     t, speed, details, label = _settling_run(case, out_dir, threads)
     ref = TEN_CATE_TERMINAL[case.name]
     details.update(
@@ -214,9 +211,7 @@ def check_ten_cate(case, out_dir: Path, threads: int) -> list:
 
 def _settling_run(case, out_dir: Path, threads: int):
     """Run a settling case; its history, the run's facts and the plot label."""
-    from saltation_cli.verify.cases import _run
-
-    rc, run, _model = _run(case, out_dir, threads)
+    rc, run, _model = run_shipped_case(case.case_file, out_dir, threads)
     t, speed = settling_history(run)
     d_over_dx = rc.case.particles.material.diameter / rc.spacing[0]
     details = {
@@ -309,7 +304,7 @@ def bounce(rc: ResolvedCase, stokes: float, threads: int = 1) -> dict:
     watch(0, 0.0, 0.0)
     duration = 3.0 * (p.position[0, 1] - radius) / u0
     numerics = case.numerics
-    advance(model, duration, numerics, [(Trigger(every_steps=1), watch)])
+    advance(model, duration, numerics, [Callback(Schedule(every_steps=1), watch)])
     gaps_a, v = np.array(gaps), np.array(speeds)
     approach = int(np.argmax(gaps_a < 0.5 * d)) if np.any(gaps_a < 0.5 * d) else len(v) - 1
     u_in = float(-v[approach])
@@ -334,8 +329,6 @@ def bounce(rc: ResolvedCase, stokes: float, threads: int = 1) -> dict:
 
 
 def check_bounce(case, out_dir: Path, threads: int) -> list:
-    from saltation_cli.verify.cases import VerifyResult
-
     rc = load_case(cases_dir() / "verify" / case.case_file)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows, results = [], []

@@ -149,7 +149,8 @@ def new_run(case_file: Path, target: Path) -> tuple:
 
 def final_arrays(model) -> dict[str, np.ndarray]:
     s = model.state
-    out = {"vel": s.vel, "p": s.p, "rhs_old": s.rhs_old, "time": np.array(s.clock.time)}
+    rhs_old = model.solver.scheme.saved_state()[0]["rhs_old"]
+    out = {"vel": s.vel, "p": s.p, "rhs_old": rhs_old, "time": np.array(s.clock.time)}
     out |= {name: getattr(model.particles, name) for name in PARTICLE_ARRAYS}
     return {k: np.array(v) for k, v in out.items()}
 

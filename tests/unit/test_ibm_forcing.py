@@ -33,7 +33,7 @@ def fixed_sphere(diameter_cells, grid=GRID, centre=CENTRE):
     )
 
 
-@pytest.mark.parametrize("kid", [dl.KERNEL_ROMA3, dl.KERNEL_PESKIN4])
+@pytest.mark.parametrize("kid", sorted(dl.KERNELS.values()))
 @pytest.mark.parametrize("diameter", [8, 12])
 def test_slip_falls_over_sweeps(diameter, kid):
     ms = fixed_sphere(diameter)
@@ -64,7 +64,7 @@ def test_marker_force_matches_fluid_change():
     assert np.abs(res.marker_force[:, 1:]).max() == 0.0  # v = w = 0 = V: nothing to force
 
 
-@pytest.mark.parametrize("kid", [dl.KERNEL_ROMA3, dl.KERNEL_PESKIN4])
+@pytest.mark.parametrize("kid", sorted(dl.KERNELS.values()))
 def test_spread_momentum_bookkeeping(kid):
     rng = np.random.default_rng(3)
     ms = fixed_sphere(8, centre=np.array([[0.43, 0.61, 0.02]]))  # straddles a periodic edge
@@ -227,7 +227,7 @@ def _direct_forcing_by_components(vel, grid, ms, target, dt, sweeps, kid, force_
     return np.array(history), total
 
 
-@pytest.mark.parametrize("kid", [dl.KERNEL_ROMA3, dl.KERNEL_PESKIN4])
+@pytest.mark.parametrize("kid", sorted(dl.KERNELS.values()))
 def test_fused_forcing_equals_the_component_kernels(kid):
     """direct_forcing (precomputed stencils, fused kernels) against the per-component maps;
     with given stencils; measure_last=False: the same forcing, one history entry fewer."""

@@ -165,7 +165,7 @@ def test_wale_matches_numpy_for_a_general_linear_field():
     np.testing.assert_allclose(got, expected, rtol=1e-11, atol=0)
 
 
-@pytest.mark.parametrize("name", ["wale", "smagorinsky"])
+@pytest.mark.parametrize("name", [n for n in NAMES if n != "none"])
 def test_nu_t_scales_with_the_square_of_the_constant(name):
     vel = random_velocity(6)
     base = nu_t(name, vel, walls=(True, False))

@@ -10,6 +10,7 @@ import pytest
 
 from saltation_cli.config.particles import Material
 from saltation_cli.fluid.navier_stokes import FluidSolver, bulk_velocity
+from saltation_cli.fluid.timesteppers import TIME_SCHEMES
 from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC, StaggeredGrid
 from saltation_cli.kernels.coupling import inner_integrals, inner_integrals_ref
 from saltation_cli.particles.coupling import ImmersedSpheres
@@ -29,7 +30,7 @@ def total_momentum(grid, state, particles, coupling):
     return fluid - inner + solid
 
 
-@pytest.mark.parametrize("scheme", ["ab2", "rk3"])
+@pytest.mark.parametrize("scheme", sorted(TIME_SCHEMES))
 def test_free_sphere_conserves_total_momentum(scheme):
     n, length = 20, 1.0e-2
     grid = StaggeredGrid((n, n, n), (length,) * 3, (PERIODIC,) * 6)
@@ -51,7 +52,7 @@ def test_free_sphere_conserves_total_momentum(scheme):
     mat = Material(density=2500.0, diameter=diameter)
     dem = DEM(grid.lengths, grid.faces, mat, impact_speed=0.1)
     coupling = ImmersedSpheres(grid, particles, dem, rho_f=RHO_F)
-    solver.immersed = coupling
+    solver = solver.with_immersed(coupling)
     coupling.start(state.vel)
     q0 = total_momentum(grid, state, particles, coupling)
     dt = 0.2 * grid.spacing[0] / 0.12
@@ -107,7 +108,7 @@ def test_inner_volume_converges_at_second_order():
     assert np.all(order > 1.9)
 
 
-@pytest.mark.parametrize("scheme", ["ab2", "rk3"])
+@pytest.mark.parametrize("scheme", sorted(TIME_SCHEMES))
 def test_fixed_bed_force_balance_in_steady_laminar_flow(scheme):
     """Body force on the box = drag on the spheres + shear on the bed wall (steady state)."""
     cells, lengths = (18, 12, 18), (1.5e-3, 1.0e-3, 1.5e-3)
@@ -124,7 +125,7 @@ def test_fixed_bed_force_balance_in_steady_laminar_flow(scheme):
     y = grid.centres(1)[1:-1]
     state.vel[0, 1:-1, 1:-1, 1:-1] = (f * y * (2 * lengths[1] - y) / (2 * nu))[None, :, None]
     coupling = ImmersedSpheres(grid, particles, None, rho_f=RHO_F, retraction=0.3)
-    solver.immersed = coupling
+    solver = solver.with_immersed(coupling)
     coupling.start(state.vel)
     dt = 0.4 / (2 * nu * 3 / grid.spacing[0] ** 2)  # AB2 diffusion needs < 0.5
     previous = 0.0

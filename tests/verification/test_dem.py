@@ -11,6 +11,7 @@ import pytest
 
 from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC
 from saltation_cli.kernels.neighbours import build_neighbour_list, neighbour_pairs_reference
+from saltation_cli.particles.contact_laws import CONTACT_LAWS
 from saltation_cli.particles.dem import DEM
 from saltation_cli.state import ParticleState
 
@@ -95,7 +96,7 @@ def test_linear_law_gives_the_set_restitution(speed, wall):
     assert steps >= 20
 
 
-@pytest.mark.parametrize("law", ["potential", "hertz"])
+@pytest.mark.parametrize("law", sorted(CONTACT_LAWS))
 @pytest.mark.parametrize("speed", [0.05, 0.5])
 def test_elastic_laws_conserve_energy_without_damping(law, speed):
     for wall in (False, True):

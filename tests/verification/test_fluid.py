@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from saltation_cli.fluid.navier_stokes import FluidSolver, bulk_velocity
+from saltation_cli.fluid.timesteppers import TIME_SCHEMES
 from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC, StaggeredGrid
 from saltation_cli.kernels.halo import fill_velocity_halo
 from saltation_cli.kernels.operators import divergence_f2c, momentum_rhs
@@ -44,7 +45,7 @@ def test_projection_is_divergence_free_to_round_off(faces):
     assert max_div_ratio(grid, state.vel) < 1e-12
 
 
-@pytest.mark.parametrize("scheme", ["ab2", "rk3"])
+@pytest.mark.parametrize("scheme", sorted(TIME_SCHEMES))
 @pytest.mark.parametrize("faces", [PERIODIC_BOX, OPEN_CHANNEL, MIXED])
 def test_a_full_step_leaves_the_field_divergence_free(faces, scheme):
     grid = StaggeredGrid((16, 12, 10), (1.0, 0.8, 0.6), faces)
@@ -92,7 +93,7 @@ def taylor_green_error(n: int, scheme: str) -> float:
     return float(np.abs(state.vel[0][1:-1, 1:-1, 1:-1] - exact_u).max())
 
 
-@pytest.mark.parametrize("scheme", ["ab2", "rk3"])
+@pytest.mark.parametrize("scheme", sorted(TIME_SCHEMES))
 def test_taylor_green_second_order(scheme):
     errors = [taylor_green_error(n, scheme) for n in (16, 32, 64)]
     ratios = [errors[i] / errors[i + 1] for i in range(2)]
