@@ -1,0 +1,127 @@
+"""The block of the grid one process holds: global and local extents, ghosts, namespace.
+
+A :class:`Domain` is what every field and work array is allocated through, and what the
+halo (:mod:`saltation_cli.halo`) fills. On one process the local block is the whole grid;
+a distributed run (SPEC §7) gives each rank the block of its place in a process grid over
+x and z (``offset``, ``local_cells``) and a communicator, and a GPU run another array
+namespace (``xp``). Kernels see a local block with ``ghosts`` ghost layers on every side
+and never wrap a periodic index: the halo provides the periodic images.
+
+Index convention (``kernels/README.md`` with one ghost layer generalised to g): along each
+axis the stored indices run 0 .. n + 2 g - 1, the interior cells g .. g + n - 1; cell i
+is centred at ``(i - g + 1/2) h`` and a face velocity of index i sits on the high face of
+cell i, at ``(i - g + 1) h``; so face g - 1 is the low boundary and face g + n - 1 the high
+one (coordinates of the local block; add ``offset * h`` for the global ones).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import ModuleType
+
+import numpy as np
+
+from saltation_cli.grid import StaggeredGrid
+
+#: The smallest ghost width: the IBM's 3-point kernel reaches two cells beyond the interior
+#: for a marker in the first cell of a periodic axis (face staggering).
+MIN_GHOSTS = 2
+
+
+def ghosts_for_kernel(half_width: float) -> int:
+    """Ghost layers an immersed-boundary stencil of ``half_width`` cells needs.
+
+    A marker at X in the first cell (X >= 0) touches the faces k h with
+    |k h - X| <= half_width h, the lowest k = -floor(half_width), which is stored index
+    ``g - 1 + k`` (the low boundary face is g - 1): ``floor(half_width) + 1`` ghosts; the
+    centre staggering and the high side reach no farther. 2 for the 3-point kernel
+    (half-width 1.5), 3 for the 4-point one (2: its end points carry zero weight).
+    """
+    import math
+
+    return max(MIN_GHOSTS, math.floor(half_width) + 1)
+
+
+@dataclass(frozen=True)
+class Domain:
+    """The local block of ``grid`` that this process holds.
+
+    Parameters
+    ----------
+    grid : the global grid (cells, lengths, face conditions).
+    ghosts : ghost layers on every side (>= :data:`MIN_GHOSTS`).
+    offset : global index (interior numbering, from 0) of the first local cell per axis.
+    local_cells : local interior cells per axis (default: the whole grid).
+    comm : the communicator of a distributed run (None on one process).
+    xp : the array namespace (numpy; CuPy on a GPU later).
+    """
+
+    grid: StaggeredGrid
+    ghosts: int = MIN_GHOSTS
+    offset: tuple[int, int, int] = (0, 0, 0)
+    local_cells: tuple[int, int, int] | None = None
+    comm: object | None = None
+    xp: ModuleType = field(default=np, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.ghosts < MIN_GHOSTS:
+            raise ValueError(f"ghosts must be >= {MIN_GHOSTS}, got {self.ghosts}")
+        if self.local_cells is None:
+            object.__setattr__(self, "local_cells", tuple(self.grid.cells))
+        for a in range(3):
+            lo, n, total = self.offset[a], self.local_cells[a], self.grid.cells[a]
+            if n < 1 or lo < 0 or lo + n > total:
+                raise ValueError(
+                    f"axis {a}: local cells {lo}..{lo + n - 1} outside the grid's 0..{total - 1}"
+                )
+            if n < self.ghosts and self.is_whole(a) and self.grid.periodic[a]:
+                raise ValueError(
+                    f"axis {a}: {n} periodic cells cannot fill {self.ghosts} ghost layers"
+                )
+
+    # -- extents ------------------------------------------------------------------------
+    def is_whole(self, axis: int) -> bool:
+        """Whether the local block spans the whole grid along ``axis``."""
+        return self.local_cells[axis] == self.grid.cells[axis]
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """Stored shape of a local field with its ghosts."""
+        return tuple(n + 2 * self.ghosts for n in self.local_cells)
+
+    @property
+    def interior(self) -> tuple[slice, slice, slice]:
+        """The slices of the interior cells in a stored field."""
+        g = self.ghosts
+        return tuple(slice(g, g + n) for n in self.local_cells)
+
+    @property
+    def spacing(self) -> tuple[float, float, float]:
+        return self.grid.spacing
+
+    def centres(self, axis: int) -> np.ndarray:
+        """Global centre coordinates of the stored indices along ``axis`` (ghosts included)."""
+        n, h, g = self.local_cells[axis], self.spacing[axis], self.ghosts
+        return (np.arange(n + 2 * g) - g + 0.5 + self.offset[axis]) * h
+
+    def faces_at(self, axis: int) -> np.ndarray:
+        """Global coordinates of the faces of the stored indices along ``axis``."""
+        n, h, g = self.local_cells[axis], self.spacing[axis], self.ghosts
+        return (np.arange(n + 2 * g) - g + 1 + self.offset[axis]) * h
+
+    # -- allocation ---------------------------------------------------------------------
+    def new_field(self, dtype=np.float64):
+        """A zeroed cell-centred field with ghosts."""
+        return self.xp.zeros(self.shape, dtype=dtype)
+
+    def new_velocity(self, dtype=np.float64):
+        """A zeroed staggered velocity (3, *shape)."""
+        return self.xp.zeros((3, *self.shape), dtype=dtype)
+
+    def new_interior(self, dtype=np.float64):
+        """A zeroed interior-only field (no ghosts), e.g. the pressure solver's."""
+        return self.xp.zeros(self.local_cells, dtype=dtype)
+
+    def interior_of(self, field):
+        """The interior view of a stored field (3-D, or (3, ...) for a velocity)."""
+        return field[(..., *self.interior)]

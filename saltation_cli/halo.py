@@ -1,0 +1,115 @@
+"""The one halo of a :class:`~saltation_cli.domain.Domain`: ghosts filled, ghosts added back.
+
+:meth:`Halo.fill_scalar` and :meth:`Halo.fill_velocity` fill the ``g`` ghost layers of a
+local field: periodic images on a periodic axis (on one process a copy from the other end
+of the block; a distributed run exchanges them with the neighbour ranks instead) and the
+wall conditions on a wall. :meth:`Halo.accumulate` is the reverse: what a kernel wrote
+into the ghosts of a periodic axis (the immersed-boundary spreading near the block's
+edge) is added to the cells it stands for, and the ghosts are zeroed.
+
+Conditions (index convention of :mod:`saltation_cli.domain`; n interior cells, g ghosts):
+
+- periodic: ghost j < g is cell j + n, ghost j >= g + n is cell j - n (all components;
+  the face g + n - 1 is the face g - 1);
+- wall, cell-centred field or a tangential velocity component: ghost g - 1 - k =
+  s * cell g + k and ghost g + n + k = s * cell g + n - 1 - k (k = 0 .. g - 1), with s the
+  sign of the face code (no-slip -1, free-slip +1 for a velocity; ``wall_sign`` for a
+  scalar);
+- wall, normal velocity component: zero on the wall faces g - 1 and g + n - 1, odd about
+  them: face g - 1 - k = -face g - 1 + k (k = 1 .. g - 1), face g + n - 1 + k =
+  -face g + n - 1 - k (k = 1 .. g).
+
+With g = 1 these are the conditions of ``kernels/halo.py``. Axes are filled in the order
+x, y, z, each over the whole stored extent of the others, so edges and corners are
+consistent; the reverse runs in the same order (a corner's contribution travels along x,
+then z).
+"""
+
+from __future__ import annotations
+
+from saltation_cli.domain import Domain
+from saltation_cli.kernels.halo import PERIODIC, WALL_ZERO_SIGNS
+
+_TANGENTIAL_SIGN = WALL_ZERO_SIGNS  # no-slip: -interior, free-slip: +interior
+
+
+def _plane(axis: int, index, ndim: int = 3) -> tuple:
+    """Index tuple selecting plane(s) ``index`` (an int or a slice) along ``axis``."""
+    sel = [slice(None)] * ndim
+    sel[axis] = index
+    return tuple(sel)
+
+
+class Halo:
+    """Ghost fill and reverse accumulation for the fields of ``domain`` (one process:
+    every axis whole; a distributed halo replaces the periodic copies by exchanges)."""
+
+    def __init__(self, domain: Domain) -> None:
+        for a in range(3):
+            if not domain.is_whole(a):
+                raise NotImplementedError("a split axis needs the distributed halo")
+        self.domain = domain
+        self.faces = domain.grid.faces
+        self.g = domain.ghosts
+
+    # -- fill -----------------------------------------------------------------------------
+    def _periodic(self, f, axis: int) -> None:
+        g, n = self.g, f.shape[axis] - 2 * self.g
+        f[_plane(axis, slice(0, g))] = f[_plane(axis, slice(n, n + g))]
+        f[_plane(axis, slice(g + n, 2 * g + n))] = f[_plane(axis, slice(g, 2 * g))]
+
+    def _mirror(self, f, axis: int, low_sign: float, high_sign: float) -> None:
+        g, n = self.g, f.shape[axis] - 2 * self.g
+        for k in range(g):
+            f[_plane(axis, g - 1 - k)] = low_sign * f[_plane(axis, g + k)]
+            f[_plane(axis, g + n + k)] = high_sign * f[_plane(axis, g + n - 1 - k)]
+
+    def _odd_normal(self, f, axis: int) -> None:
+        g, n = self.g, f.shape[axis] - 2 * self.g
+        lo, hi = g - 1, g + n - 1  # the wall faces
+        f[_plane(axis, lo)] = 0.0
+        f[_plane(axis, hi)] = 0.0
+        for k in range(1, g):
+            f[_plane(axis, lo - k)] = -f[_plane(axis, lo + k)]
+        for k in range(1, g + 1):
+            f[_plane(axis, hi + k)] = -f[_plane(axis, hi - k)]
+
+    def fill_scalar(self, field, wall_sign: tuple[float, ...]) -> None:
+        """Fill the ghosts of a cell-centred field; ``wall_sign[code]`` is the mirror sign
+        of each wall face code (e.g. +1 for a Neumann pressure)."""
+        for axis in range(3):
+            low, high = self.faces[2 * axis], self.faces[2 * axis + 1]
+            if low == PERIODIC:
+                self._periodic(field, axis)
+            else:
+                self._mirror(field, axis, wall_sign[low], wall_sign[high])
+
+    def fill_velocity(self, vel, axes: tuple[int, ...] = (0, 1, 2)) -> None:
+        """Fill the ghosts of the staggered velocity (3, *shape) along ``axes``."""
+        for axis in axes:
+            low, high = self.faces[2 * axis], self.faces[2 * axis + 1]
+            for c in range(3):
+                f = vel[c]
+                if low == PERIODIC:
+                    self._periodic(f, axis)
+                elif c == axis:
+                    self._odd_normal(f, axis)
+                else:
+                    self._mirror(f, axis, _TANGENTIAL_SIGN[low], _TANGENTIAL_SIGN[high])
+
+    # -- reverse ----------------------------------------------------------------------------
+    def accumulate(self, field) -> None:
+        """Add the ghosts of every periodic axis to the cells they stand for and zero them
+        (a 3-D field, or a (3, ...) velocity: each component alike). Wall ghosts are left
+        as they are (a stencil clipped at a wall writes there; the next fill overwrites)."""
+        fields = field if field.ndim == 4 else field[None]
+        g = self.g
+        for axis in range(3):
+            if self.faces[2 * axis] != PERIODIC:
+                continue
+            for f in fields:
+                n = f.shape[axis] - 2 * g
+                f[_plane(axis, slice(n, n + g))] += f[_plane(axis, slice(0, g))]
+                f[_plane(axis, slice(g, 2 * g))] += f[_plane(axis, slice(g + n, 2 * g + n))]
+                f[_plane(axis, slice(0, g))] = 0.0
+                f[_plane(axis, slice(g + n, 2 * g + n))] = 0.0
