@@ -306,6 +306,11 @@ def stats_tables(summary: dict, table: list[dict]):
             "  at the two-phase stress peak",
             f"{share['at_two_phase_peak']:.3g} at Y/h {share['two_phase_peak_Y_over_h']:.3g}",
         )
+    for tag, drift in (summary.get("stationarity") or {}).items():
+        t1.add_row(
+            f"bulk-velocity drift over the {tag.replace('_', '-')} window / body force",
+            _fmt(drift["over_force"], ".2g"),
+        )
     om = summary.get("omega_z_plateau")
     if om:
         lo, hi = om["Y_over_h_range"]

@@ -36,6 +36,8 @@ PAPER = {
     "phi, flux profile": ("0.0327", "0.01–0.04 at Θ = 0.065 (Wiberg & Smith's compilation)"),
     "phi, mean particle velocities": ("0.0335", "0.01–0.04"),
     "omega_z D / u_tau plateau": ("≈ −2.2 (up to Y/h ≈ 0.23)", "—"),
+    "bulk-velocity drift / body force, single-phase window": ("— (not reported)", "—"),
+    "bulk-velocity drift / body force, two-phase window": ("— (not reported)", "—"),
 }
 
 
@@ -92,6 +94,13 @@ def flow_rows(s: dict, d: float, nu: float) -> list[tuple[str, str]]:
          "—" if not om else f"{om['value']:.2f} (Y/h = {om['Y_over_h_range'][0]:.2f}–"
          f"{om['Y_over_h_range'][1]:.2f}, {om['bins']} bins)"),
     ]  # fmt: skip
+    drift = s.get("stationarity") or {}
+    for tag, name in (("single_phase", "single-phase"), ("two_phase", "two-phase")):
+        d = drift.get(tag)
+        rows.append((
+            f"bulk-velocity drift / body force, {name} window",
+            "—" if d is None else f"{d['over_force']:+.3f} (dU_b/dt = {d['slope']:.3g} m/s²)",
+        ))  # fmt: skip
     return rows
 
 

@@ -6,7 +6,9 @@
   plane (the paper: 90% at the crest plane P1, 95.6% at Y / h = 0.11, where the
   two-phase fluid's total stress peaks);
 - the plateau of the particles' mean spanwise angular velocity omega_z D / u_tau (the
-  paper: about -2.2 below Y / h = 0.23).
+  paper: about -2.2 below Y / h = 0.23);
+- how stationary an averaging window was: the drift of the bulk velocity over it, as a
+  share of the driving force.
 
 All functions take plain arrays (the columns of the profile CSVs) and return floats.
 """
@@ -112,3 +114,28 @@ def plateau(y, values, occupancy, y_low: float, min_share: float = 0.01) -> dict
         "y_high": float(y[used[-1]]),
         "bins": int(used.size),
     }
+
+
+def bulk_drift(time, bulk, start: float, end: float, force: float) -> dict:
+    """The least-squares slope dU_b/dt of the bulk velocity over [start, end] and its ratio
+    to the streamwise body force ``force`` [m/s^2].
+
+    In a statistically steady channel the total shear stress above the roughness is
+    ``f (Ly - y)``; a flow still accelerating (decelerating) at dU_b/dt carries less (more)
+    stress, by about ``-(dU_b/dt) (Ly - y)`` for a uniform acceleration: the ratio is the
+    relative error of the stress profile the window averages.
+
+    Returns
+    -------
+    dict
+        ``slope`` [m/s^2], ``over_force`` (slope / force; NaN without a force) and
+        ``samples``; NaN slope with fewer than 3 samples in the window.
+    """
+    t = np.asarray(time, dtype=float)
+    u = np.asarray(bulk, dtype=float)
+    keep = (t >= start) & (t <= end) & np.isfinite(u)
+    if keep.sum() < 3:
+        return {"slope": float("nan"), "over_force": float("nan"), "samples": int(keep.sum())}
+    slope = float(np.polyfit(t[keep], u[keep], 1)[0])
+    ratio = slope / force if force else float("nan")
+    return {"slope": slope, "over_force": ratio, "samples": int(keep.sum())}

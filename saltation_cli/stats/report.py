@@ -16,7 +16,8 @@ fluxes) and the particle histories (``particles.csv``), and derives:
   batch-means standard error (:mod:`saltation_cli.stats.uncertainty`);
 - the near-bed u_rms peaks, the two-phase fluid's share of the single-phase total
   shear stress at P1 and at its stress peak, and the omega_z D / u_tau plateau of the
-  particles (:mod:`saltation_cli.stats.profile_metrics`);
+  particles, and how stationary each window was (the bulk velocity's drift over it as a
+  share of the body force) (:mod:`saltation_cli.stats.profile_metrics`);
 - saltations (:mod:`saltation_cli.stats.saltation`) and their statistics beside the
   paper's Table II: the paper's rule (vertical velocity from - to +, upward contact
   force above ``threshold`` x the submerged weight at the start), and a hop height above
@@ -38,7 +39,7 @@ import numpy as np
 
 from saltation_cli.config.resolve import ResolvedCase
 from saltation_cli.stats.loglaw import bed_shear_stress, fit_rough_log_law
-from saltation_cli.stats.profile_metrics import plateau, profile_peak, stress_share
+from saltation_cli.stats.profile_metrics import bulk_drift, plateau, profile_peak, stress_share
 from saltation_cli.stats.saltation import (
     HOP_QUANTITIES,
     Trajectories,
@@ -209,6 +210,7 @@ def analyse_run(
     summary["bed_shear_stress"] = case.fluid.density * tau_b  # [Pa]
     summary["u_tau_at_yb"] = float(np.sqrt(max(tau_b, 0.0)))
     summary.update(_profile_features(fluid1, fluid2, parts, u_tau, yb, k, height - yb, diameter))
+    summary["stationarity"] = _stationarity(run_path, case, single, two)
     traj, hydro = (None, None)
     hops, table = [], []
     if mat is not None:
@@ -248,6 +250,23 @@ def analyse_run(
                 summary.setdefault("flux", {})["phi_particles_histories"] = phi
         table = table_ii_rows(stats)
     return RunAnalysis(summary, fluid1, fluid2, parts, traj, hydro, hops, table)
+
+
+def _stationarity(run_path: Path, case, single: dict | None, two: dict | None) -> dict:
+    """The bulk-velocity drift over each statistics window (``diagnostics.csv``), as a
+    share of the streamwise body force (:func:`~saltation_cli.stats.profile_metrics.bulk_drift`)."""
+    path = run_path / "diagnostics.csv"
+    out: dict = {}
+    if not path.exists():
+        return out
+    diag = read_columns(path)
+    force = float((case.forcing.body_force or (0.0, 0.0, 0.0))[0])
+    for tag, window in (("single_phase", single), ("two_phase", two)):
+        if window is not None and window.get("start_time") is not None:
+            out[tag] = bulk_drift(
+                diag["time"], diag["bulk_velocity"], window["start_time"], window["end_time"], force
+            )
+    return out
 
 
 def _profile_features(fluid1, fluid2, parts, u_tau, yb, k, depth, diameter) -> dict:

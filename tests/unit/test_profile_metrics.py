@@ -4,7 +4,13 @@ profiles."""
 import numpy as np
 import pytest
 
-from saltation_cli.stats.profile_metrics import plateau, profile_peak, stress_share, value_at
+from saltation_cli.stats.profile_metrics import (
+    bulk_drift,
+    plateau,
+    profile_peak,
+    stress_share,
+    value_at,
+)
 
 
 def test_peak_of_a_parabola_is_exact_between_samples():
@@ -63,3 +69,14 @@ def test_plateau_without_samples_is_nan():
     y = np.linspace(0.0, 1.0, 5)
     out = plateau(y, np.full(5, np.nan), np.zeros(5), 0.0)
     assert np.isnan(out["value"]) and out["bins"] == 0
+
+
+def test_bulk_drift_is_the_least_squares_slope_over_the_window():
+    t = np.linspace(0.0, 10.0, 201)
+    u = 0.7 - 0.0375 * t + 0.001 * np.sin(40.0 * t)  # a decelerating flow, with noise
+    u[t < 2.0] = 5.0  # outside the window: ignored
+    out = bulk_drift(t, u, 2.0, 10.0, force=1.25)
+    assert out["slope"] == pytest.approx(-0.0375, rel=2e-3)
+    assert out["over_force"] == pytest.approx(-0.03, rel=2e-3)
+    assert out["samples"] == 161
+    assert np.isnan(bulk_drift(t, u, 20.0, 30.0, 1.0)["slope"])
