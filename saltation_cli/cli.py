@@ -410,8 +410,8 @@ def _stats_of_trajectories(
 ):
     import numpy as np
 
+    from saltation_cli.stats.report import saltation_summary
     from saltation_cli.stats.saltation import (
-        HOP_QUANTITIES,
         detect_hops,
         hop_statistics,
         read_trajectories,
@@ -435,13 +435,9 @@ def _stats_of_trajectories(
     summary = {
         "trajectories": str(path),
         "force_criterion": force,
-        "saltation": {
-            "count": st["count"],
-            "candidates_paper_rule": len(candidates),
-            "threshold": threshold,
-            "min_height_over_D": min_height,
-            **{q: {"mean": st[q]["mean"], "std": st[q]["std"]} for q in HOP_QUANTITIES},
-        },
+        "saltation": saltation_summary(
+            st, len(candidates), threshold, min_height, keys=("mean", "std")
+        ),
     }
     if as_json:
         _emit_json(summary)

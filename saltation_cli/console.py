@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from saltation_cli.config.problems import Problem, Severity
+from saltation_cli.cost import format_bytes
 
 out = Console(highlight=False, soft_wrap=True)
 err = Console(stderr=True, highlight=False, soft_wrap=True)
@@ -39,17 +40,6 @@ def _fmt(value: Any, spec: str = ".4g", unit: str = "") -> str:
     else:
         text = str(value)
     return f"{text} {unit}".rstrip()
-
-
-def _bytes(n: int | None) -> str:
-    if n is None:
-        return "—"
-    size = float(n)
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
-        if size < 1024 or unit == "TiB":
-            return f"{size:.3g} {unit}"
-        size /= 1024
-    return f"{n} B"
 
 
 def derived_table(name: str, d: dict[str, Any]) -> Table:
@@ -99,7 +89,7 @@ def derived_table(name: str, d: dict[str, Any]) -> Table:
         ("cost", None, None),
         (
             "memory (DNS phase)",
-            _bytes(d["memory_bytes"]),
+            format_bytes(d["memory_bytes"]),
             f"{_fmt(d['bytes_per_cell'], '.4g')} B/cell",
         ),
         ("run time", _fmt(d["cost_core_hours"], ".4g", "core-hours"), d["cost_basis_short"]),

@@ -71,3 +71,15 @@ def core_hours(
     """Core-hours of ``cell_steps`` (cells x steps), single phase or with resolved spheres."""
     ns = figures.fluid_ns_per_cell_step[scheme] * (figures.laden_factor if laden else 1.0)
     return cell_steps * ns * 1e-9 / 3600.0
+
+
+def format_bytes(n: float | None) -> str:
+    """A byte count in binary units, 3 significant digits ("1.5 GiB"); "—" for None."""
+    if n is None:
+        return "—"
+    size = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if size < 1024 or unit == "TiB":
+            return f"{size:.3g} {unit}"
+        size /= 1024
+    return f"{n} B"

@@ -427,6 +427,7 @@ def machine_memory_bytes() -> int | None:
 def _check_memory(out: ResolvedCase, found: _Findings) -> None:
     """Warn when the DNS phase's estimated memory exceeds this machine's (the case may be
     meant for a larger one)."""
+    from saltation_cli.cost import format_bytes
     from saltation_cli.derived import derive  # the memory model needs the derived counts
 
     if out.dns_cells is None:
@@ -437,17 +438,9 @@ def _check_memory(out: ResolvedCase, found: _Findings) -> None:
     key = "grid.cells" if out.case.grid.cells is not None else "grid.cells_per_diameter"
     found.warn(
         key,
-        f"the DNS phase needs about {_bytes(need)} of memory, more than this machine's"
-        f" {_bytes(have)}",
+        f"the DNS phase needs about {format_bytes(need)} of memory, more than this machine's"
+        f" {format_bytes(have)}",
     )
-
-
-def _bytes(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
-        if n < 1024.0:
-            return f"{n:.3g} {unit}"
-        n /= 1024.0
-    return f"{n:.3g} PiB"
 
 
 def load_case(path: Path) -> ResolvedCase:

@@ -39,6 +39,7 @@ import numpy as np
 
 from saltation_cli.config.resolve import ResolvedCase
 from saltation_cli.stats.loglaw import bed_shear_stress, fit_rough_log_law
+from saltation_cli.stats.particle_profiles import sediment_flux_particles
 from saltation_cli.stats.profile_metrics import bulk_drift, plateau, profile_peak, stress_share
 from saltation_cli.stats.saltation import (
     HOP_QUANTITIES,
@@ -234,22 +235,32 @@ def analyse_run(
         candidates = detect_hops(traj, threshold=threshold)
         hops = [h for h in candidates if h.height > min_height * diameter]
         stats = hop_statistics(hops, diameter, u_tau)
-        summary["saltation"] = {
-            "count": stats["count"],
-            "candidates_paper_rule": len(candidates),
-            "threshold": threshold,
-            "min_height_over_D": min_height,
-            **{
-                q: {"mean": stats[q]["mean"], "std": stats[q]["std"], "stderr": stats[q]["stderr"]}
-                for q in HOP_QUANTITIES
-            },
-        }
+        summary["saltation"] = saltation_summary(stats, len(candidates), threshold, min_height)
         if two is not None:
             phi = flux_from_histories(traj, rc, two.get("start_time"), two.get("end_time"))
             if phi is not None:
                 summary.setdefault("flux", {})["phi_particles_histories"] = phi
         table = table_ii_rows(stats)
     return RunAnalysis(summary, fluid1, fluid2, parts, traj, hydro, hops, table)
+
+
+def saltation_summary(
+    stats: dict,
+    candidates: int,
+    threshold: float,
+    min_height: float,
+    keys: tuple[str, ...] = ("mean", "std", "stderr"),
+) -> dict:
+    """The ``saltation`` entry of a summary: the count, the candidates of the paper's rule
+    alone, the criteria, and ``keys`` of every hop quantity of ``stats``
+    (:func:`~saltation_cli.stats.saltation.hop_statistics`)."""
+    return {
+        "count": stats["count"],
+        "candidates_paper_rule": candidates,
+        "threshold": threshold,
+        "min_height_over_D": min_height,
+        **{q: {k: stats[q][k] for k in keys} for q in HOP_QUANTITIES},
+    }
 
 
 def _stationarity(run_path: Path, case, single: dict | None, two: dict | None) -> dict:
@@ -329,9 +340,11 @@ def flux_from_histories(
     lengths = case.domain.lengths
     g = float(np.linalg.norm(case.gravity.acceleration))
     s = mat.density / case.fluid.density
-    d = mat.diameter
-    scale = (np.pi * d**3 / 6.0) / (lengths[0] * lengths[2]) / np.sqrt((s - 1.0) * g * d**3)
-    phi = scale * traj.velocity[:, keep, 0].sum(axis=0)
+    area = lengths[0] * lengths[2]
+    phi = [
+        sediment_flux_particles(u, mat.diameter, area, s, g)
+        for u in traj.velocity[:, keep, 0].T  # one sample at a time
+    ]
     return {**batch_means(phi, 10), "samples": int(keep.sum())}
 
 
