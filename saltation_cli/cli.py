@@ -373,7 +373,9 @@ def _stats_of_trajectories(
     summary = {
         "trajectories": str(path),
         "force_criterion": force,
-        "saltation": saltation_summary(st, len(candidates), threshold, min_height),
+        "saltation": saltation_summary(
+            st, len(candidates), threshold, min_height, keys=("mean", "std")
+        ),
     }
     if as_json:
         _emit_json(summary)
