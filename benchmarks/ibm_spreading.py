@@ -11,7 +11,7 @@ repeat spreads or interpolates the three components once), with 1 and 2 numba th
   interpolation);
 - ``interpolate_face new``, ``spread_face_serial new`` (the new stencils, one thread, the
   markers in their order) and ``spread_face new (coloured)``, the parallel x-slab
-  colouring of ``saltation_cli.kernels.ibm``.
+  colouring of ``saltation_cli.kernels.ibm.slabs``.
 
 Each figure is the minimum and the median of ``--repeats`` repeats (default 5) after a
 warm-up call that also compiles; the speed-up is against the old kernel on 1 thread. The
@@ -43,8 +43,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from saltation_cli.kernels import delta as dl  # noqa: E402
-from saltation_cli.kernels import ibm  # noqa: E402
 from saltation_cli.kernels.delta import delta1d, half_width  # noqa: E402
+from saltation_cli.kernels.ibm import reference, slabs  # noqa: E402
 from saltation_cli.particles.ibm import MarkerSet  # noqa: E402
 
 CELLS = (192, 96, 128)
@@ -55,7 +55,7 @@ N_SPHERES = 222
 
 # ---------------------------------------------------------------------------------------
 # The kernels as they were before the parallel spreading (a verbatim copy of the old
-# saltation_cli/kernels/ibm.py, for the speed-up)
+# saltation_cli/kernels/ibm/reference.py, for the speed-up)
 
 
 @njit(cache=True)
@@ -232,21 +232,21 @@ def main() -> None:
 
     cases = {
         "interpolate_face old": interp(interpolate_face_old),
-        "interpolate_face new": interp(ibm.interpolate_face),
+        "interpolate_face new": interp(reference.interpolate_face),
         "spread_face old (serial)": spread(spread_face_old),
-        "spread_face_serial new": spread(ibm.spread_face_serial),
-        "spread_face new (coloured)": spread(ibm.spread_face),
+        "spread_face_serial new": spread(reference.spread_face_serial),
+        "spread_face new (coloured)": spread(reference.spread_face),
     }
     # the new kernels reproduce the old ones (to rounding: other summation order/formulas)
     check = {}
     for c in range(3):
         a, b = np.empty(m), np.empty(m)
         interpolate_face_old(fields[c], c, pos, inv_h, h, kid, periodic, lengths, a)
-        ibm.interpolate_face(fields[c], c, pos, inv_h, h, kid, periodic, lengths, b)
+        reference.interpolate_face(fields[c], c, pos, inv_h, h, kid, periodic, lengths, b)
         check["interpolate"] = max(check.get("interpolate", 0.0), _rel(b, a))
         a, b = np.zeros(shape), np.zeros(shape)
         spread_face_old(values, dv, c, pos, inv_h, h, kid, periodic, lengths, a)
-        ibm.spread_face(values, dv, c, pos, inv_h, h, kid, periodic, lengths, b)
+        reference.spread_face(values, dv, c, pos, inv_h, h, kid, periodic, lengths, b)
         check["spread"] = max(check.get("spread", 0.0), _rel(b, a))
     del a, b
 
@@ -264,7 +264,7 @@ def main() -> None:
                     "ns_per_marker_component_median": t_med * per,
                 }
             )
-    nslab, span = ibm.slab_layout(shape[0], True, kid)
+    nslab, span = slabs.slab_layout(shape[0], True, kid)
     info = {
         "grid": CELLS,
         "spheres": N_SPHERES,

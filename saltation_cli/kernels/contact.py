@@ -322,3 +322,71 @@ def leading_coefficient(law, params, r_i, r_j):
     if law == POTENTIAL:
         return potential_leading_coefficient(params[POT_KP], r_j), 2.0
     return np.nan, np.nan  # unknown id (validated by the registry; no raise in kernels)
+
+
+# -- numpy twins (the tests compare the kernels with them) --------------------------------
+
+
+def _potential_elastic_reference(delta, r_i, r_j, kp):
+    """(F, dF/d delta) of the potential law from the closed forms of
+    :func:`potential_elastic` (Eq. 4 over the lens, or the cap of a wall), continued
+    linearly beyond ``min(r_i, r_j)``."""
+
+    def raw(x):
+        if r_j <= 0.0:
+            f = np.pi * kp * x**2 * (2.0 - x / r_i)
+            return f, np.pi * kp * x * (4.0 - 3.0 * x / r_i)
+        d = r_i + r_j - x
+
+        def q(ra, rb):
+            a, b, c = 2.0 * (ra - x), 2.0 * rb, 2.0 * d
+            val = a * b * c * x**2 / 2 + (b * (a + c) - a * c) * x**3 / 3
+            val += (b - a - c) * x**4 / 4 - x**5 / 5
+            return val, a * b * c * x - a * c * x**2 - (a + b + c) * x**3 / 3
+
+        (qi, dqi), (qj, dqj) = q(r_i, r_j), q(r_j, r_i)
+        p, dp = qi / r_i + qj / r_j, dqi / r_i + dqj / r_j
+        return np.pi * kp * p / (4 * d**2), np.pi * kp * (dp / (4 * d**2) + p / (2 * d**3))
+
+    lim = r_i if r_j <= 0.0 else min(r_i, r_j)
+    if delta <= lim:
+        return raw(delta)
+    f0, k0 = raw(lim)
+    return f0 + k0 * (delta - lim), k0
+
+
+def normal_stiffness_reference(law, params, delta, r_i, r_j):
+    """numpy twin of :func:`normal_stiffness`."""
+    r_eff = r_i if r_j <= 0.0 else r_i * r_j / (r_i + r_j)
+    if law == LINEAR:
+        return params[LIN_K] if params[LIN_K] > 0.0 else params[LIN_E] * r_eff
+    if delta <= 0.0:
+        return 0.0
+    if law == HERTZ:
+        estar = params[HZ_ESTAR_WALL] if r_j <= 0.0 else params[HZ_ESTAR]
+        return 1.5 * (4.0 / 3.0) * estar * np.sqrt(r_eff) * np.sqrt(delta)
+    if law == POTENTIAL:
+        return _potential_elastic_reference(delta, r_i, r_j, params[POT_KP])[1]
+    raise ValueError(f"unknown contact law id {law}")
+
+
+def normal_force_reference(law, params, delta, delta_dot, r_i, r_j, m_eff):
+    """numpy twin of :func:`normal_force`: ``max(0, F_e + c delta_dot)``."""
+    if delta <= 0.0:
+        return 0.0
+    r_eff = r_i if r_j <= 0.0 else r_i * r_j / (r_i + r_j)
+    if law == LINEAR:
+        k = normal_stiffness_reference(law, params, delta, r_i, r_j)
+        f = k * delta + 2.0 * params[LIN_ZETA] * np.sqrt(m_eff * k) * delta_dot
+    elif law == HERTZ:
+        estar = params[HZ_ESTAR_WALL] if r_j <= 0.0 else params[HZ_ESTAR]
+        kh = 4.0 / 3.0 * estar * np.sqrt(r_eff)
+        f = kh * delta**1.5 + params[HZ_BETA] * np.sqrt(m_eff * kh) * delta**0.25 * delta_dot
+    elif law == POTENTIAL:
+        kp = params[POT_KP]
+        kl = 2.0 * np.pi * kp if r_j <= 0.0 else np.pi * kp
+        fe = _potential_elastic_reference(delta, r_i, r_j, kp)[0]
+        f = fe + params[POT_BETA] * np.sqrt(m_eff * kl * delta) * delta_dot
+    else:
+        raise ValueError(f"unknown contact law id {law}")
+    return max(float(f), 0.0)

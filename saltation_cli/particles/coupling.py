@@ -48,7 +48,7 @@ import numpy as np
 from saltation_cli.grid import NO_SLIP, StaggeredGrid
 from saltation_cli.kernels.coupling import inner_integrals
 from saltation_cli.kernels.delta import KERNELS
-from saltation_cli.kernels.ibm import refresh_markers
+from saltation_cli.kernels.ibm.stencils import refresh_markers
 from saltation_cli.particles.ibm import (
     MarkerSet,
     MarkerStencils,

@@ -45,7 +45,9 @@ import math
 import numpy as np
 
 from saltation_cli.grid import PERIODIC
-from saltation_cli.kernels.dem import contact_loads, substeps
+from saltation_cli.kernels.dem.integrate import substeps
+from saltation_cli.kernels.dem.loads import contact_loads
+from saltation_cli.kernels.dem.parameters import ContactParameters
 from saltation_cli.kernels.lubrication import (
     elastic_compliance,
     lambda_pair_reference,
@@ -148,6 +150,14 @@ class DEM:
         self._moved = np.zeros(0)
         self._fresh = False  # whether the lists match the positions (see invalidate)
 
+    @property
+    def contact(self) -> ContactParameters:
+        """The contact parameters as the kernels take them (one record)."""
+        return ContactParameters.of(
+            self.law_id, self.params, self.kt_ratio, self.zeta_t, self.mu, self.lub_mu,
+            self.lub_eps_in, self.lub_eps_out, self.lub_compliance,
+        )  # fmt: skip
+
     def invalidate(self) -> None:
         """Say that positions or the sphere set changed outside ``advance``: the next step
         rebuilds the neighbour lists (they are sorted, so when they are rebuilt never
@@ -230,11 +240,7 @@ class DEM:
             self.lengths,
             self.periodic,
             self.walls,
-            self.law_id,
-            self.params,
-            self.kt_ratio,
-            self.zeta_t,
-            self.mu,
+            self.contact,
             dt,
             old_p,
             old_s,
@@ -242,10 +248,6 @@ class DEM:
             new_s,
             state.contact_force,
             state.contact_torque,
-            self.lub_mu,
-            self.lub_eps_in,
-            self.lub_eps_out,
-            self.lub_compliance,
         )
         if overflow:
             raise RuntimeError(f"{overflow} spheres have more contacts than history slots")
@@ -296,11 +298,7 @@ class DEM:
             self.lengths,
             self.periodic,
             self.walls,
-            self.law_id,
-            self.params,
-            self.kt_ratio,
-            self.zeta_t,
-            self.mu,
+            self.contact,
             np.ascontiguousarray(ext_force, dtype=np.float64),
             np.ascontiguousarray(ext_torque, dtype=np.float64),
             state.contact_force,
@@ -312,10 +310,6 @@ class DEM:
             self._count,
             self._moved,
             self._skin(state),
-            self.lub_mu,
-            self.lub_eps_in,
-            self.lub_eps_out,
-            self.lub_compliance,
         )
         if code == -1:
             raise RuntimeError("a neighbour list overflowed: spheres packed beyond reason")

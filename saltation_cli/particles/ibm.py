@@ -4,7 +4,7 @@ Pieces: the Lagrangian marker set of all spheres (:class:`MarkerSet`), the itera
 (multi-)direct forcing that drives the fluid velocity at the markers towards the rigid-body
 velocity (:func:`direct_forcing`), and the IBM force and torque on each sphere
 (:func:`hydrodynamic_load`). The interpolation/spreading kernels and their conventions are
-in ``saltation_cli/kernels/ibm.py``.
+in ``saltation_cli/kernels/ibm/``.
 
 Sign convention (used throughout): the marker force ``F_l`` [m/s^2] is the force per unit
 fluid mass exerted BY the particle ON the fluid, ``F_l = (V_l - U_l) / dt``. The force of
@@ -21,14 +21,9 @@ import numpy as np
 
 from saltation_cli.kernels.coupling import marker_loads
 from saltation_cli.kernels.halo import fill_velocity_halo
-from saltation_cli.kernels.ibm import (
-    _CHUNK,
-    build_stencils,
-    interpolate_slip,
-    spread_stencils,
-    stencil_slabs,
-    stencil_width,
-)
+from saltation_cli.kernels.ibm.slabs import stencil_slabs
+from saltation_cli.kernels.ibm.stencils import CHUNK, build_stencils, stencil_width
+from saltation_cli.kernels.ibm.transfer import interpolate_slip, spread_stencils
 from saltation_cli.particles.markers import sphere_markers
 
 
@@ -148,7 +143,7 @@ class MarkerStencils:
     """The interpolation/spreading stencils of a marker set, computed once for many sweeps.
 
     Six 1-D stencils per marker (face and centre staggering along each axis) serve the three
-    velocity components (see ``saltation_cli/kernels/ibm.py``), with the x-slab sort of the
+    velocity components (see ``saltation_cli/kernels/ibm/stencils.py``), with the x-slab sort of the
     deterministic parallel spreading. Build once per set of positions; markers that move
     (e.g. those of mobile spheres, stored after the fixed ones) are refreshed with
     :meth:`update`. :func:`direct_forcing` takes it as ``stencils``.
@@ -304,7 +299,7 @@ def direct_forcing(
     st = stencils
     f_l = st.slip_force
     marker_force = np.zeros((m, 3))
-    chunk_max = np.zeros(max(1, -(-m // _CHUNK)))
+    chunk_max = np.zeros(max(1, -(-m // CHUNK)))
     history = np.empty(sweeps + 1)
     with_out = force_out is not None
     out = force_out if with_out else np.zeros((3, 1, 1, 1))

@@ -356,7 +356,7 @@ def test_every_kernel_compiles_one_signature_and_the_manifest_has_the_compile_ti
     the restarts run before this test), which would be a second compilation."""
     _, ref_path, _ = reference
     after = dispatcher_signatures()
-    assert after["saltation_cli.kernels.dem.contact_loads"]  # the run's kernels are seen
+    assert after["saltation_cli.kernels.dem.loads.contact_loads"]  # the run's kernels are seen
     added = {name: sigs - signatures_before.get(name, set()) for name, sigs in after.items()}
     assert {name: sigs for name, sigs in added.items() if len(sigs) > 1} == {}
     manifest = json.loads((ref_path / "manifest.json").read_text())

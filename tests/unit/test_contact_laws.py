@@ -324,6 +324,24 @@ def test_elastic_energy_is_the_integral_of_the_elastic_force(name, geometry):
         assert ck.elastic_energy(law, p, delta, ri, rj) == pytest.approx(work, rel=1e-10)
 
 
+@pytest.mark.parametrize("geometry", GEOMETRIES)
+@pytest.mark.parametrize("name", cl.CONTACT_LAWS)
+def test_force_and_stiffness_equal_their_numpy_twins(name, geometry):
+    """Every registry law, inside the potential law's range and beyond it (where it goes
+    on linearly), approaching and separating."""
+    ri, rj, m = GEOMETRIES[geometry]
+    law, p = cl.CONTACT_LAWS[name].law_id, params_of(name)
+    for delta in (1e-7, 1e-6, 1e-5, 1e-4, 0.5 * rj if rj > 0 else 0.5 * ri, 1.2 * ri):
+        for rate in (0.0, 0.1, -0.05):
+            twin = ck.normal_force_reference(law, p, delta, rate, ri, rj, m)
+            assert ck.normal_force(law, p, delta, rate, ri, rj, m) == pytest.approx(
+                twin, rel=1e-12, abs=1e-300
+            )
+        assert ck.normal_stiffness(law, p, delta, ri, rj) == pytest.approx(
+            ck.normal_stiffness_reference(law, p, delta, ri, rj), rel=1e-12
+        )
+
+
 @pytest.mark.parametrize("name", cl.CONTACT_LAWS)
 def test_no_force_without_overlap_and_no_attraction(name):
     law, p = cl.CONTACT_LAWS[name].law_id, params_of(name)

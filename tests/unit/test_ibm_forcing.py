@@ -201,7 +201,7 @@ def _direct_forcing_by_components(vel, grid, ms, target, dt, sweeps, kid, force_
     """The forcing one component at a time with the single-component kernels (the
     algorithm before the fused kernels): the reference of the fused direct_forcing."""
     from saltation_cli.kernels.halo import fill_velocity_halo
-    from saltation_cli.kernels.ibm import interpolate_face, spread_face
+    from saltation_cli.kernels.ibm.reference import interpolate_face, spread_face
 
     h = np.asarray(grid.spacing, dtype=float)
     per = np.asarray(grid.periodic, dtype=np.bool_)

@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from saltation_cli.kernels import delta as dl
-from saltation_cli.kernels import ibm
+from saltation_cli.kernels.ibm import reference, slabs, stencils, transfer
 from saltation_cli.particles.markers import buried_mask, default_marker_count, sphere_markers
 
 KERNEL_IDS = [dl.KERNEL_ROMA3, dl.KERNEL_PESKIN4]
@@ -74,13 +74,13 @@ def _markers(rng, m, periodic, margin=0.0):
 
 def _interp(field, c, x, kid, periodic):
     out = np.empty(len(x))
-    ibm.interpolate_face(field, c, x, INV_H, H, kid, periodic, LENGTHS, out)
+    reference.interpolate_face(field, c, x, INV_H, H, kid, periodic, LENGTHS, out)
     return out
 
 
 def _spread(values, weights, c, x, kid, periodic):
     out = np.zeros(SHAPE)
-    ibm.spread_face(values, weights, c, x, INV_H, H, kid, periodic, LENGTHS, out)
+    reference.spread_face(values, weights, c, x, INV_H, H, kid, periodic, LENGTHS, out)
     return out
 
 
@@ -99,12 +99,12 @@ def test_numba_equals_numpy_twins(kid, c, periodic):
     x = _markers(rng, 40, periodic)
     np.testing.assert_allclose(
         _interp(field, c, x, kid, periodic),
-        ibm.interpolate_face_ref(field, c, x, H, kid, periodic, LENGTHS),
+        reference.interpolate_face_ref(field, c, x, H, kid, periodic, LENGTHS),
         rtol=1e-13,
         atol=1e-13,
     )
     f, w = rng.standard_normal(len(x)), rng.uniform(0.5, 1.5, len(x)) * H.prod()
-    ref = ibm.spread_face_ref(f, w, c, x, H, kid, periodic, LENGTHS, np.zeros(SHAPE))
+    ref = reference.spread_face_ref(f, w, c, x, H, kid, periodic, LENGTHS, np.zeros(SHAPE))
     np.testing.assert_allclose(_spread(f, w, c, x, kid, periodic), ref, rtol=1e-13, atol=1e-12)
 
 
@@ -219,7 +219,9 @@ class Box:
 
     def interp(self, field, c, x, kid, periodic):
         out = np.empty(len(x))
-        ibm.interpolate_face(field, c, x, self.inv_h, self.h, kid, periodic, self.lengths, out)
+        reference.interpolate_face(
+            field, c, x, self.inv_h, self.h, kid, periodic, self.lengths, out
+        )
         return out
 
 
@@ -230,11 +232,11 @@ def _close(a, ref, rel=1e-12):
 
 @pytest.mark.parametrize("kid", REGISTRY)
 def test_slab_layout(kid):
-    reach = ibm.slab_reach(kid)
+    reach = slabs.slab_reach(kid)
     assert reach >= math.ceil(dl.HALF_WIDTH[kid]) + 1
     for n in range(1, 200):
         for periodic in (True, False):
-            nslab, span = ibm.slab_layout(n + 2, periodic, kid)
+            nslab, span = slabs.slab_layout(n + 2, periodic, kid)
             assert span == (n if periodic else n + 2)
             if nslab < 2:  # serial fallback: too short for two slabs
                 assert span < 4 * reach
@@ -257,15 +259,15 @@ def test_stencil_stays_within_the_slab_reach(kid, c, axes):
     rng = np.random.default_rng(5 + c)
     x = box.markers(rng, 400, periodic)
     x[:20, 0] = np.arange(-10, 10) * 0.5 * box.h[0]  # exact faces and centres
-    reach = ibm.slab_reach(kid)
-    nslab, span = ibm.slab_layout(box.shape[0], bool(periodic[0]), kid)
+    reach = slabs.slab_reach(kid)
+    nslab, span = slabs.slab_layout(box.shape[0], bool(periodic[0]), kid)
     cell_slab = np.arange(span) * nslab // span
     idx, wts = np.empty(6, np.uint64), np.empty(6)
     stag = 0.0 if c == 0 else 0.5
     for xp in x[:, 0]:
-        k = ibm.marker_cell(xp, stag, box.inv_h[0], periodic[0], box.lengths[0], span)
+        k = slabs.marker_cell(xp, stag, box.inv_h[0], periodic[0], box.lengths[0], span)
         assert 0 <= k < span
-        cnt = ibm._axis_stencil(
+        cnt = stencils._axis_stencil(
             xp, stag, box.inv_h[0], kid, periodic[0], box.lengths[0], box.shape[0], idx, wts
         )
         touched = idx[:cnt].astype(np.int64)
@@ -286,7 +288,7 @@ def test_axis_weights_equal_the_delta_function(kid):
     q = np.concatenate([rng.uniform(2.0, 18.0, 300), np.arange(4.0, 16.0, 0.5)])
     idx, wts = np.empty(6, np.uint64), np.empty(6)
     for qq in q:
-        cnt = ibm._axis_stencil(qq, 0.0, 1.0, kid, False, 1.0, n + 2, idx, wts)
+        cnt = stencils._axis_stencil(qq, 0.0, 1.0, kid, False, 1.0, n + 2, idx, wts)
         dense = np.zeros(n + 2)
         dense[idx[:cnt].astype(np.int64)] = wts[:cnt]
         expected = np.array([dl.delta1d(kid, i - qq) for i in range(n + 2)])
@@ -303,14 +305,14 @@ def test_parallel_spread_equals_numpy_twin(kid, c, axes, nx):
     markers near the x seam/ends and one crowded slab."""
     periodic = AXES[axes]
     box = Box((nx, 7, 6))
-    assert ibm.slab_layout(box.shape[0], bool(periodic[0]), kid)[0] >= 2  # not serial
+    assert slabs.slab_layout(box.shape[0], bool(periodic[0]), kid)[0] >= 2  # not serial
     rng = np.random.default_rng(nx + 10 * c + 100 * kid)
     x = box.markers(rng, 60, periodic, clustered=120)
     f, w = rng.standard_normal(len(x)), rng.uniform(0.5, 1.5, len(x)) * box.h.prod()
     base = rng.standard_normal(box.shape)  # spreading adds into what is there
-    ref = ibm.spread_face_ref(f, w, c, x, box.h, kid, periodic, box.lengths, base.copy())
-    _close(box.spread(ibm.spread_face, f, w, c, x, kid, periodic, base), ref)
-    _close(box.spread(ibm.spread_face_serial, f, w, c, x, kid, periodic, base), ref)
+    ref = reference.spread_face_ref(f, w, c, x, box.h, kid, periodic, box.lengths, base.copy())
+    _close(box.spread(reference.spread_face, f, w, c, x, kid, periodic, base), ref)
+    _close(box.spread(reference.spread_face_serial, f, w, c, x, kid, periodic, base), ref)
 
 
 @pytest.mark.parametrize("kid", REGISTRY)
@@ -329,7 +331,7 @@ def test_parallel_spread_independent_of_thread_count(kid, axes):
         for n in (1, 2, 2):
             numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
             for c in range(3):
-                out = box.spread(ibm.spread_face, f, w, c, x, kid, periodic, base)
+                out = box.spread(reference.spread_face, f, w, c, x, kid, periodic, base)
                 if (c, n) in results:
                     np.testing.assert_array_equal(out, results[c, n])
                 results[c, n] = out
@@ -337,7 +339,7 @@ def test_parallel_spread_independent_of_thread_count(kid, axes):
         numba.set_num_threads(threads)
     for c in range(3):
         np.testing.assert_array_equal(results[c, 1], results[c, 2])
-        serial = box.spread(ibm.spread_face_serial, f, w, c, x, kid, periodic, base)
+        serial = box.spread(reference.spread_face_serial, f, w, c, x, kid, periodic, base)
         _close(results[c, 1] - base, serial - base)
 
 
@@ -353,12 +355,12 @@ def test_parallel_spread_is_adjoint_to_interpolation(kid, c, axes):
     f, w = rng.standard_normal(len(x)), rng.uniform(0.5, 1.5, len(x)) * box.h.prod()
     np.testing.assert_allclose(
         box.interp(u, c, x, kid, periodic),
-        ibm.interpolate_face_ref(u, c, x, box.h, kid, periodic, box.lengths),
+        reference.interpolate_face_ref(u, c, x, box.h, kid, periodic, box.lengths),
         rtol=1e-13,
         atol=1e-13,
     )
     lhs = (box.interp(u, c, x, kid, periodic) * f * w).sum()
-    s = box.spread(ibm.spread_face, f, w, c, x, kid, periodic)
+    s = box.spread(reference.spread_face, f, w, c, x, kid, periodic)
     sl = tuple(slice(1, -1) if p else slice(None) for p in periodic)
     rhs = (u[sl] * s[sl]).sum() * box.h.prod()
     assert lhs == pytest.approx(rhs, rel=1e-12, abs=1e-12)
@@ -369,13 +371,13 @@ def test_spread_without_markers_and_with_a_non_finite_one():
     kid = dl.KERNEL_ROMA3
     base = np.random.default_rng(3).standard_normal(box.shape)
     none = np.zeros((0, 3))
-    out = box.spread(ibm.spread_face, np.zeros(0), np.zeros(0), 0, none, kid, CHANNEL, base)
+    out = box.spread(reference.spread_face, np.zeros(0), np.zeros(0), 0, none, kid, CHANNEL, base)
     np.testing.assert_array_equal(out, base)
     x = np.array([[0.5, 0.4, 0.3], [np.nan, 0.4, 0.3], [0.7, np.inf, 0.3]])
     f, w = np.ones(3), np.full(3, box.h.prod())
     for periodic in (CHANNEL, WALL_X):
-        out = box.spread(ibm.spread_face, f, w, 0, x, kid, periodic)
-        ref = ibm.spread_face_ref(
+        out = box.spread(reference.spread_face, f, w, 0, x, kid, periodic)
+        ref = reference.spread_face_ref(
             f[:1], w[:1], 0, x[:1], box.h, kid, periodic, box.lengths, 0 * out
         )
         _close(out, ref)  # the non-finite markers touch nothing
@@ -448,16 +450,16 @@ def test_buried_mask_neighbour_and_wall():
 
 def _stencils(box, x, kid, periodic):
     m = len(x)
-    w = ibm.stencil_width(kid)
+    w = stencils.stencil_width(kid)
     idx = np.zeros((m, 6, w), np.uint32)
     wts = np.zeros((m, 6, w))
     cnt = np.zeros((m, 6), np.uint8)
     shape = np.array(box.shape, np.int64)
     args = (np.ascontiguousarray(x), box.inv_h, kid, periodic, box.lengths)
-    ibm.build_stencils(*args, shape, idx, wts, cnt, 0)
+    stencils.build_stencils(*args, shape, idx, wts, cnt, 0)
     order = np.empty(m, np.int64)
     start = np.zeros(box.shape[0] + 1, np.int64)
-    nslab = ibm.stencil_slabs(*args, box.shape[0], order, start)
+    nslab = slabs.stencil_slabs(*args, box.shape[0], order, start)
     return idx, wts, cnt, order, start, nslab
 
 
@@ -471,12 +473,12 @@ def test_built_stencils_equal_the_axis_stencils(kid, axes):
     rng = np.random.default_rng(5 + kid)
     x = box.markers(rng, 200, periodic)
     idx, wts, cnt, *_ = _stencils(box, x, kid, periodic)
-    ii = np.empty(ibm._MAXW, np.uint64)
-    ww = np.empty(ibm._MAXW)
+    ii = np.empty(stencils.MAXW, np.uint64)
+    ww = np.empty(stencils.MAXW)
     for p in range(len(x)):
         for a in range(3):
             for s in range(2):
-                n = ibm._axis_stencil(
+                n = stencils._axis_stencil(
                     x[p, a], 0.5 * s, box.inv_h[a], kid, periodic[a], box.lengths[a],
                     box.shape[a], ii, ww,
                 )  # fmt: skip
@@ -506,11 +508,11 @@ def test_fused_kernels_equal_the_numpy_twins(kid, axes, nx):
     target = rng.standard_normal((m, 3))
     inv_dt = 7.0
     force = np.empty((m, 3))
-    chunk_max = np.zeros(-(-m // ibm._CHUNK))
-    ibm.interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max)
+    chunk_max = np.zeros(-(-m // stencils.CHUNK))
+    transfer.interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max)
     u = np.stack(
         [
-            ibm.interpolate_face_ref(vel[c], c, x, box.h, kid, periodic, box.lengths)
+            reference.interpolate_face_ref(vel[c], c, x, box.h, kid, periodic, box.lengths)
             for c in range(3)
         ],
         axis=1,
@@ -524,29 +526,29 @@ def test_fused_kernels_equal_the_numpy_twins(kid, axes, nx):
     out = rng.standard_normal(vel.shape)
     total = rng.standard_normal((m, 3))
     v1, o1, t1 = vel.copy(), out.copy(), total.copy()
-    ibm.spread_stencils(
+    transfer.spread_stencils(
         force, w, dt, idx, wts, cnt, box.inv_h, v1, o1, True, t1, order, start, nslab
     )
     _close(t1, total + force)
     for c in range(3):
-        ref = ibm.spread_face_ref(
+        ref = reference.spread_face_ref(
             force[:, c] * dt, w, c, x, box.h, kid, periodic, box.lengths, vel[c].copy()
         )
         _close(v1[c], ref)
-        ref = ibm.spread_face_ref(
+        ref = reference.spread_face_ref(
             force[:, c], w, c, x, box.h, kid, periodic, box.lengths, out[c].copy()
         )
         _close(o1[c], ref)
     # without force_out
     v2 = vel.copy()
-    ibm.spread_stencils(
+    transfer.spread_stencils(
         force, w, dt, idx, wts, cnt, box.inv_h, v2, np.zeros((3, 1, 1, 1)), False, total.copy(),
         order, start, nslab,
     )  # fmt: skip
     np.testing.assert_array_equal(v2, v1)
     # adjoint: sum_l U_c F_c dV_l = sum_i u_c f_c dx dy dz
     s = np.zeros_like(vel)
-    ibm.spread_stencils(
+    transfer.spread_stencils(
         force, w, 1.0, idx, wts, cnt, box.inv_h, s, np.zeros((3, 1, 1, 1)), False, total.copy(),
         order, start, nslab,
     )  # fmt: skip
@@ -577,10 +579,10 @@ def test_fused_kernels_independent_of_thread_count(kid, axes):
             for a, b in zip(st, (idx, wts, cnt, order, start, nslab), strict=True):
                 np.testing.assert_array_equal(a, b)
             force = np.empty((m, 3))
-            cm = np.zeros(-(-m // ibm._CHUNK))
-            ibm.interpolate_slip(vel, idx, wts, cnt, target, 3.0, force, cm)
+            cm = np.zeros(-(-m // stencils.CHUNK))
+            transfer.interpolate_slip(vel, idx, wts, cnt, target, 3.0, force, cm)
             v, o, t = vel.copy(), np.zeros_like(vel), np.zeros((m, 3))
-            ibm.spread_stencils(
+            transfer.spread_stencils(
                 force, w, 0.1, idx, wts, cnt, box.inv_h, v, o, True, t, order, start, nslab
             )
             results.append((force, cm, v, o, t))
@@ -601,12 +603,12 @@ def test_refresh_markers_equals_positions_targets_and_stencils(kid):
     centres = rng.uniform([-0.1, 0.15, -0.1], [1.3, 0.35, 0.7], size=(5, 3))
     ms = MarkerSet.from_spheres(centres, np.full(5, 0.08), box.h[0])
     vel_p, om_p = rng.standard_normal((5, 3)), rng.standard_normal((5, 3))
-    m, w = len(ms), ibm.stencil_width(kid)
+    m, w = len(ms), stencils.stencil_width(kid)
     first = 37
     pos = np.zeros((m, 3))
     target = np.zeros((m, 3))
     idx, wts, cnt = np.zeros((m, 6, w), np.uint32), np.zeros((m, 6, w)), np.zeros((m, 6), np.int64)
-    ibm.refresh_markers(
+    stencils.refresh_markers(
         centres, vel_p, om_p, ms.owner, ms.offsets, first, box.inv_h, kid, periodic,
         box.lengths, np.array(box.shape, np.int64), pos, target, idx, wts, cnt,
     )  # fmt: skip

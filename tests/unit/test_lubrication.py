@@ -15,7 +15,8 @@ from scipy.integrate import solve_ivp
 from saltation_cli.config.particles import Material
 from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC
 from saltation_cli.kernels import lubrication as lub
-from saltation_cli.kernels.dem import contact_loads
+from saltation_cli.kernels.dem.loads import contact_loads
+from saltation_cli.kernels.dem.parameters import ContactParameters
 from saltation_cli.kernels.neighbours import build_neighbour_list
 from saltation_cli.particles.dem import DEM
 from saltation_cli.state import MAX_CONTACTS, ParticleState
@@ -77,9 +78,10 @@ def loads(
     spring = np.zeros((n, MAX_CONTACTS, 3))
     new_p, new_s = partner.copy(), spring.copy()
     args = (np.array(vel, float), np.zeros((n, 3)), radius, RHO * np.pi / 6 * (2 * radius) ** 3)
+    cp = ContactParameters.of(0, params, 0.1, 0.1, 0.4, mu, eps_in, eps_out, compliance)
     contact_loads(
-        pos, *args, fixed, nbr, count, lengths, periodic, walls, 0, params, 0.1, 0.1, 0.4,
-        1e-7, partner, spring, new_p, new_s, force, torque, mu, eps_in, eps_out, compliance,
+        pos, *args, fixed, nbr, count, lengths, periodic, walls, cp, 1e-7, partner, spring,
+        new_p, new_s, force, torque,
     )  # fmt: skip
     return force, torque
 

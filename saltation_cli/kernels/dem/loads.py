@@ -1,0 +1,231 @@
+"""Contact loads of the DEM (numba): one loop over each sphere's partners, walls included.
+
+Each sphere sums the loads on itself from its partners: the spheres of its neighbour list
+(``nbr[i, :nbr_count[i]]``), then the walls, which the loop visits as pseudo-partners
+after them (a plane has zero radius, velocity and spin, and a sphere's own mass as the
+effective mass). The contact loads include the tangential spring with its history and,
+optionally (``cp.lub_mu > 0``), the normal lubrication correction of
+:mod:`saltation_cli.kernels.lubrication` for partners near (not in) contact; ``lub_mu = 0``
+leaves the contact loads bit for bit as without it.
+
+Conventions: ``walls`` is a (W, 2) int64 array of (axis, side) with side 0 the plane
+x_axis = 0 and side 1 the plane x_axis = L_axis; a wall is stored as partner ``-2 - w`` in
+the contact history; :data:`~saltation_cli.kernels.dem.parameters.EMPTY` marks an empty
+slot. The normal ``n`` points from sphere i to its partner; the overlap rate is positive
+while approaching. ``cp`` is the
+:class:`~saltation_cli.kernels.dem.parameters.ContactParameters` record. The numpy twin is
+:func:`saltation_cli.kernels.dem.reference.contact_loads_reference`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from saltation_cli.kernels.contact import normal_force, normal_stiffness
+from saltation_cli.kernels.dem.parameters import EMPTY
+from saltation_cli.kernels.lubrication import lubrication_force
+
+
+@njit(cache=True, inline="always")
+def _cross(a0, a1, a2, b0, b1, b2):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(cache=True)
+def _contact(
+    i, partner, n0, n1, n2, delta, ri, rj, m_eff, wv0, wv1, wv2, wo0, wo1, wo2, vel, omega,
+    cp, dt, old_partner, old_spring,
+):  # fmt: skip
+    """Load on sphere i from one contact.
+
+    Returns (fx, fy, fz, tx, ty, tz, sx, sy, sz): force and torque on i, and its new spring.
+    ``wv``/``wo`` are the partner's velocity and angular velocity (zero for a wall).
+
+    Notes
+    -----
+    The tangential spring (the paper's Eqs. 6-7) of this pair from the last step is turned
+    into the current tangent plane (magnitude kept) and advanced with the tangential
+    velocity of the contact point, ``xi += v_t dt``; ``F_t = -k_t xi - eta_t v_t`` with
+    ``k_t = kt_ratio dF_n/d delta``, ``eta_t = 2 zeta_t sqrt(m_eff k_t)``, capped at
+    ``mu F_n`` (the spring then reset to match the cap, Luding 2008).
+    """
+    ai = ri - 0.5 * delta  # lever arms to the contact point
+    aj = rj - 0.5 * delta if rj > 0.0 else 0.0
+    ci = _cross(omega[i, 0], omega[i, 1], omega[i, 2], n0, n1, n2)
+    cj = _cross(wo0, wo1, wo2, n0, n1, n2)
+    vc0 = vel[i, 0] - wv0 + ai * ci[0] + aj * cj[0]
+    vc1 = vel[i, 1] - wv1 + ai * ci[1] + aj * cj[1]
+    vc2 = vel[i, 2] - wv2 + ai * ci[2] + aj * cj[2]
+    vn = vc0 * n0 + vc1 * n1 + vc2 * n2  # overlap rate
+    vt0, vt1, vt2 = vc0 - vn * n0, vc1 - vn * n1, vc2 - vn * n2
+    fn = normal_force(cp.law, cp.params, delta, vn, ri, rj, m_eff)
+    # the spring of this pair from the last step, turned into the current tangent plane
+    s0 = s1 = s2 = 0.0
+    slot = -1
+    for k in range(old_partner.shape[1]):  # no break: a prange body must have one exit
+        if slot < 0 and old_partner[i, k] == partner:
+            slot = k
+    if slot >= 0:
+        s0, s1, s2 = old_spring[i, slot, 0], old_spring[i, slot, 1], old_spring[i, slot, 2]
+    mag = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    sn = s0 * n0 + s1 * n1 + s2 * n2
+    s0, s1, s2 = s0 - sn * n0, s1 - sn * n1, s2 - sn * n2
+    proj = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    if proj > 0.0:
+        scale = mag / proj
+        s0, s1, s2 = s0 * scale, s1 * scale, s2 * scale
+    s0 += vt0 * dt
+    s1 += vt1 * dt
+    s2 += vt2 * dt
+    kt = cp.kt_ratio * normal_stiffness(cp.law, cp.params, delta, ri, rj)
+    eta = 2.0 * cp.zeta_t * np.sqrt(m_eff * kt)
+    ft0 = -kt * s0 - eta * vt0
+    ft1 = -kt * s1 - eta * vt1
+    ft2 = -kt * s2 - eta * vt2
+    ftm = np.sqrt(ft0 * ft0 + ft1 * ft1 + ft2 * ft2)
+    cap = cp.mu * fn
+    if ftm > cap:  # Coulomb sliding: cap the force, keep the spring consistent with it
+        r = cap / ftm
+        ft0, ft1, ft2 = ft0 * r, ft1 * r, ft2 * r
+        if kt > 0.0:
+            s0 = -(ft0 + eta * vt0) / kt
+            s1 = -(ft1 + eta * vt1) / kt
+            s2 = -(ft2 + eta * vt2) / kt
+    tq = _cross(ai * n0, ai * n1, ai * n2, ft0, ft1, ft2)
+    return (ft0 - fn * n0, ft1 - fn * n1, ft2 - fn * n2, tq[0], tq[1], tq[2], s0, s1, s2)
+
+
+@njit(cache=True, inline="always")
+def _partner(i, p, pos, radius, mass, fixed, nbr, nbr_count, lengths, periodic, walls):
+    """Partner p of sphere i (its neighbours first, then the walls as pseudo-partners):
+    (history id, sphere index or -1, unit normal n0, n1, n2, overlap, partner radius (0
+    for a wall), effective mass, lubrication radius: the reduced radius of a pair, the
+    sphere's own against a wall).
+
+    The centre distance of a sphere pair is the minimum image on periodic axes; the overlap
+    with a wall is the radius less the gap."""
+    ri = radius[i]
+    if p < nbr_count[i]:
+        j = nbr[i, p]
+        d0 = pos[j, 0] - pos[i, 0]
+        d1 = pos[j, 1] - pos[i, 1]
+        d2 = pos[j, 2] - pos[i, 2]
+        if periodic[0]:
+            d0 -= lengths[0] * np.round(d0 / lengths[0])
+        if periodic[1]:
+            d1 -= lengths[1] * np.round(d1 / lengths[1])
+        if periodic[2]:
+            d2 -= lengths[2] * np.round(d2 / lengths[2])
+        dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        rj = radius[j]
+        m_eff = mass[i] if fixed[j] else mass[i] * mass[j] / (mass[i] + mass[j])
+        inv = 1.0 / dist
+        return (
+            j, j, d0 * inv, d1 * inv, d2 * inv, ri + rj - dist, rj, m_eff,
+            2.0 * ri * rj / (ri + rj),
+        )  # fmt: skip
+    w = p - nbr_count[i]
+    axis, side = walls[w, 0], walls[w, 1]
+    x = pos[i, axis]
+    gap = x if side == 0 else lengths[axis] - x
+    nn = -1.0 if side == 0 else 1.0
+    n0 = nn if axis == 0 else 0.0
+    n1 = nn if axis == 1 else 0.0
+    n2 = nn if axis == 2 else 0.0
+    return -2 - w, -1, n0, n1, n2, ri - gap, 0.0, mass[i], ri
+
+
+@njit(cache=True)
+def _sphere_loads(
+    i, pos, vel, omega, radius, mass, fixed, nbr, nbr_count, lengths, periodic, walls, cp,
+    dt, old_partner, old_spring, new_partner, new_spring, force, torque,
+):  # fmt: skip
+    """Contact (and lubrication) force and torque on sphere i, its new history; returns
+    1 if its history slots overflowed. One compiled function that the parallel loop of
+    :func:`contact_loads` calls (inlined there it took numba's parallel lowering some 25 s
+    to compile on a first run)."""
+    slots = new_partner.shape[1]
+    for k in range(slots):  # empty slots hold zero springs (checkpoints compare exactly)
+        new_partner[i, k] = EMPTY
+        new_spring[i, k, 0] = 0.0
+        new_spring[i, k, 1] = 0.0
+        new_spring[i, k, 2] = 0.0
+    if fixed[i]:
+        force[i, 0] = force[i, 1] = force[i, 2] = 0.0
+        torque[i, 0] = torque[i, 1] = torque[i, 2] = 0.0
+        return 0
+    f0 = f1 = f2 = t0 = t1 = t2 = 0.0
+    ri = radius[i]
+    k = 0
+    for p in range(nbr_count[i] + walls.shape[0]):
+        pid, j, n0, n1, n2, delta, rj, m_eff, r_lub = _partner(
+            i, p, pos, radius, mass, fixed, nbr, nbr_count, lengths, periodic, walls
+        )
+        if j >= 0:
+            wv0, wv1, wv2 = vel[j, 0], vel[j, 1], vel[j, 2]
+            wo0, wo1, wo2 = omega[j, 0], omega[j, 1], omega[j, 2]
+        else:
+            wv0 = wv1 = wv2 = wo0 = wo1 = wo2 = 0.0
+        if delta > 0.0:
+            load = _contact(
+                i, pid, n0, n1, n2, delta, ri, rj, m_eff, wv0, wv1, wv2, wo0, wo1, wo2, vel,
+                omega, cp, dt, old_partner, old_spring,
+            )  # fmt: skip
+            f0 += load[0]
+            f1 += load[1]
+            f2 += load[2]
+            t0 += load[3]
+            t1 += load[4]
+            t2 += load[5]
+            if k < slots:  # keep the contact's partner and new spring if a slot is left
+                new_partner[i, k] = pid
+                new_spring[i, k, 0] = load[6]
+                new_spring[i, k, 1] = load[7]
+                new_spring[i, k, 2] = load[8]
+            k += 1
+        elif cp.lub_mu > 0.0:  # near contact: the unresolved lubrication force
+            eps = -delta / r_lub
+            if eps < cp.lub_eps_out:
+                un = (vel[i, 0] - wv0) * n0 + (vel[i, 1] - wv1) * n1 + (vel[i, 2] - wv2) * n2
+                fl = lubrication_force(
+                    j < 0, cp.lub_mu, r_lub, un, eps, cp.lub_eps_in, cp.lub_eps_out,
+                    cp.lub_compliance,
+                )  # fmt: skip
+                f0 += fl * n0
+                f1 += fl * n1
+                f2 += fl * n2
+    force[i, 0], force[i, 1], force[i, 2] = f0, f1, f2
+    torque[i, 0], torque[i, 1], torque[i, 2] = t0, t1, t2
+    return 1 if k > slots else 0
+
+
+@njit(cache=True, parallel=True)
+def contact_loads(
+    pos, vel, omega, radius, mass, fixed, nbr, nbr_count, lengths, periodic, walls, cp, dt,
+    old_partner, old_spring, new_partner, new_spring, force, torque,
+):  # fmt: skip
+    """Contact force and torque on every mobile sphere; new contact history.
+
+    With ``cp.lub_mu > 0`` (the fluid's dynamic viscosity [Pa s]) the force includes the
+    normal lubrication correction of every sphere pair from the neighbour lists and every
+    wall whose gap over the lubrication radius lies in [0, ``cp.lub_eps_out``) (saturated
+    below the larger of ``cp.lub_eps_in`` and, with ``cp.lub_compliance > 0``, the elastic
+    gap of :func:`~saltation_cli.kernels.lubrication.elastic_gap`); it uses ``vel``, the
+    velocity the damping sees, and adds no torque and no history. The neighbour lists must
+    then reach ``cp.lub_eps_out`` x the largest radius beyond contact (a skin at least that
+    large). A fixed partner takes no load.
+
+    Returns the number of spheres whose history slots overflowed (0 when all fit).
+    """
+    n = pos.shape[0]
+    overflow = np.zeros(n, np.int64)
+    for i in prange(n):
+        # int64(i): the parallel lowering types i as uint64, the typing pass as int64, and
+        # a call with both would compile _sphere_loads twice
+        overflow[i] = _sphere_loads(
+            np.int64(i), pos, vel, omega, radius, mass, fixed, nbr, nbr_count, lengths,
+            periodic, walls, cp, dt, old_partner, old_spring, new_partner, new_spring, force,
+            torque,
+        )  # fmt: skip
+    return overflow.sum()

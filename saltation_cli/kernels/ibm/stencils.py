@@ -1,0 +1,239 @@
+"""The 1-D stencils of a Lagrangian marker along each axis (numba).
+
+Uhlmann (2005): the velocity at a marker X_l is
+``U_c(X_l) = sum_i u_c[i] delta_h(x_i - X_l) dx dy dz``, the tensor-product delta
+``delta_h(x) = prod_a phi(x_a / h_a) / h_a`` of :mod:`saltation_cli.kernels.delta`; along
+axis a the stored index i of component c sits at ``(i - s_a) h_a`` with ``s_a = 0`` for
+a == c (faces) and 1/2 otherwise (centres). :func:`_axis_stencil` gives the indices and
+weights along one axis (one square root per axis for the registry kernels, by the closed
+forms of the 3 or 4 weights; the generic ``delta1d`` loop otherwise):
+
+- periodic axis: the indices are mapped onto the unknowns 1..n by ``((i - 1) mod n) + 1``
+  (face n is face 0), so ghosts are neither read nor written;
+- wall axis: the stencil is clipped to the stored range 0..n+1 (ghosts included), which
+  keeps interpolation and spreading exact adjoints over all stored entries.
+
+A marker's stencil along axis a depends only on its coordinate and the staggering s_a;
+component c uses the face staggering along a == c and the centre one along the others, so
+six 1-D stencils per marker serve all three components: ``idx`` (M, 6, W) uint32, ``wts``
+(M, 6, W) and ``cnt`` (M, 6) int64, row ``2 a + t`` for axis a and staggering t (0 face,
+1 centre), W the kernel's point count (:func:`stencil_width`). They are built once per
+marker set (:func:`build_stencils`) and refreshed for moving spheres every step
+(:func:`refresh_markers`); :mod:`~saltation_cli.kernels.ibm.transfer` reads them.
+
+Scalars only in the per-marker helpers (array arguments doubled the cost), unsigned
+indices (no negative-index wraparound), numba's numpy error model (no ZeroDivisionError
+path in a parallel loop); a non-finite coordinate gives an empty stencil.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from saltation_cli.kernels.delta import KERNEL_PESKIN4, KERNEL_ROMA3, delta1d, half_width
+
+MAXW = 6  # stencil points per axis (4 needed for peskin4, +slack at integer offsets)
+CHUNK = 256  # markers per task of the parallel loops over markers
+
+
+@njit(cache=True, error_model="numpy")
+def _axis_stencil(x, stag, inv_h_a, kernel_id, periodic_a, length_a, n_stored, idx, wts):
+    """Fill idx/wts with the stored indices and 1-D weights along one axis; return the count.
+
+    ``x`` is the marker coordinate, ``stag`` the staggering s_a (0 or 1/2); zero weights
+    are left out. ``idx`` is unsigned, so that indexing a field with it needs no
+    negative-index wraparound. Scalars only (no array of the geometry): this is the hot
+    path of both maps.
+    """
+    if periodic_a:
+        x = x - length_a * math.floor(x / length_a)
+    q = x * inv_h_a + stag  # fractional stored index of the marker
+    if not (q > -1.0e15 and q < 1.0e15):  # nan/inf: no stencil (nor a loop over one)
+        return 0
+    if kernel_id == KERNEL_ROMA3:
+        # support |r| < 3/2: the points i0 - 1, i0, i0 + 1 around the nearest index i0,
+        # r = i0 - q in [-1/2, 1/2]; all three weights share sqrt(1 - 3 r^2)
+        i0 = math.floor(q + 0.5)
+        r = i0 - q
+        root = math.sqrt(max(0.0, 1.0 - 3.0 * r * r))
+        lo = i0 - 1
+        npt = 3
+        wts[0] = (2.0 + 3.0 * r - root) * (1.0 / 6.0)
+        wts[1] = (1.0 + root) * (1.0 / 3.0)
+        wts[2] = (2.0 - 3.0 * r - root) * (1.0 / 6.0)
+    elif kernel_id == KERNEL_PESKIN4:
+        # support |r| < 2: the points f - 1 .. f + 2, f = floor(q), d = q - f in [0, 1);
+        # all four weights share sqrt(1 + 4 d - 4 d^2)
+        f = math.floor(q)
+        d = q - f
+        root = math.sqrt(max(0.0, 1.0 + 4.0 * d - 4.0 * d * d))
+        lo = f - 1
+        npt = 4
+        wts[0] = (3.0 - 2.0 * d - root) * 0.125
+        wts[1] = (3.0 - 2.0 * d + root) * 0.125
+        wts[2] = (1.0 + 2.0 * d + root) * 0.125
+        wts[3] = (1.0 + 2.0 * d - root) * 0.125
+    else:  # any other kernel of the registry: the plain loop over its support
+        hw = half_width(kernel_id)
+        lo = math.floor(q - hw) + 1
+        npt = min(math.floor(q + hw) - lo + 1, MAXW)
+        for j in range(npt):
+            wts[j] = delta1d(kernel_id, lo + j - q)
+    cnt = 0
+    if periodic_a:
+        n = n_stored - 2
+        m = lo
+        if m < 1 or m > n:  # the stencil starts across the seam (few markers)
+            m = (m - 1) % n + 1
+        for j in range(npt):
+            w = wts[j]
+            if w != 0.0:
+                idx[cnt] = m
+                wts[cnt] = w
+                cnt += 1
+            m += 1
+            if m > n:
+                m = 1
+    else:
+        for j in range(npt):
+            w = wts[j]
+            i = lo + j
+            if w != 0.0 and i >= 0 and i < n_stored:
+                idx[cnt] = i
+                wts[cnt] = w
+                cnt += 1
+    return cnt
+
+
+@njit(cache=True)
+def stencil_width(kernel_id):
+    """Points per axis kept in the precomputed stencils (3 roma3, 4 peskin4, else MAXW)."""
+    if kernel_id == KERNEL_ROMA3:
+        return 3
+    if kernel_id == KERNEL_PESKIN4:
+        return 4
+    return MAXW
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fill_axis(p, a, x, inv_h_a, kernel_id, periodic_a, length_a, n_stored, idx, wts, cnt, ii, ww):
+    """Rows 2 a (face) and 2 a + 1 (centre) of marker p from its coordinate x along axis a:
+    the indices and weights of :func:`_axis_stencil`; roma3 has an inline path (one wrap
+    for both staggerings, no scratch copies), near a wall or for other kernels the routine
+    itself is called."""
+    width = idx.shape[2]
+    if periodic_a:
+        x = x - length_a * math.floor(x / length_a)
+    for s in range(2):
+        row = 2 * a + s
+        q = x * inv_h_a + 0.5 * s
+        # inside, the stencil i0 - 1 .. i0 + 1 needs neither wrap nor clipping
+        fast = kernel_id == KERNEL_ROMA3 and q > 2.0 and q < n_stored - 3.0
+        if fast:
+            i0 = math.floor(q + 0.5)
+            r = i0 - q
+            root = math.sqrt(max(0.0, 1.0 - 3.0 * r * r))
+            w0 = (2.0 + 3.0 * r - root) * (1.0 / 6.0)
+            w1 = (1.0 + root) * (1.0 / 3.0)  # >= 1/3
+            w2 = (2.0 - 3.0 * r - root) * (1.0 / 6.0)
+            m = i0 - 1
+            if w0 != 0.0 and w2 != 0.0:  # the common case: straight stores
+                idx[p, row, 0] = m
+                idx[p, row, 1] = m + 1
+                idx[p, row, 2] = m + 2
+                wts[p, row, 0] = w0
+                wts[p, row, 1] = w1
+                wts[p, row, 2] = w2
+                c = 3
+            else:  # a marker on a half index: zero weights are left out
+                c = 0
+                if w0 != 0.0:
+                    idx[p, row, c] = m
+                    wts[p, row, c] = w0
+                    c += 1
+                idx[p, row, c] = m + 1
+                wts[p, row, c] = w1
+                c += 1
+                if w2 != 0.0:
+                    idx[p, row, c] = m + 2
+                    wts[p, row, c] = w2
+                    c += 1
+        else:
+            # x is wrapped already: the wrap in _axis_stencil leaves it unchanged
+            c = min(_axis_stencil(x, 0.5 * s, inv_h_a, kernel_id, periodic_a, length_a,
+                                  n_stored, ii, ww), width)  # fmt: skip
+            for j in range(c):
+                idx[p, row, j] = ii[j]
+                wts[p, row, j] = ww[j]
+        cnt[p, row] = c
+        for j in range(c, width):
+            idx[p, row, j] = 0
+            wts[p, row, j] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def build_stencils(markers, inv_h, kernel_id, periodic, lengths, shape, idx, wts, cnt, j0):
+    """Fill the stencils of the markers j0..M-1 (rows ``2 a + t``, see above).
+
+    ``shape`` (3,) int64: the stored sizes (n + 2) of the velocity components. Serial: it
+    runs once per marker set (the moving markers are refreshed by :func:`refresh_markers`),
+    and a parallel loop would cost seconds more to compile on a first run."""
+    ii = np.empty(MAXW, np.uint64)
+    ww = np.empty(MAXW)
+    for p in range(j0, markers.shape[0]):
+        for a in range(3):
+            _fill_axis(
+                p, a, markers[p, a], inv_h[a], kernel_id, periodic[a], lengths[a],
+                shape[a], idx, wts, cnt, ii, ww,
+            )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _refresh_run(
+    centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, lengths, shape,
+    positions, target, idx, wts, cnt, p0, p1,
+):  # fmt: skip
+    """:func:`refresh_markers` of the markers p0..p1-1 (one thread's share: a function of
+    its own, which the parallel loop calls, compiles in a fraction of the time inlined)."""
+    ii = np.empty(MAXW, np.uint64)
+    ww = np.empty(MAXW)
+    for p in range(p0, p1):
+        o = owner[p]
+        rx, ry, rz = offsets[p, 0], offsets[p, 1], offsets[p, 2]
+        wx, wy, wz = omega[o, 0], omega[o, 1], omega[o, 2]
+        target[p, 0] = velocity[o, 0] + (wy * rz - wz * ry)
+        target[p, 1] = velocity[o, 1] + (wz * rx - wx * rz)
+        target[p, 2] = velocity[o, 2] + (wx * ry - wy * rx)
+        for a in range(3):
+            x = centres[o, a] + offsets[p, a]
+            if periodic[a]:
+                x = x - lengths[a] * math.floor(x / lengths[a])
+                if x >= lengths[a]:  # rounding up to L
+                    x = 0.0
+            positions[p, a] = x
+            _fill_axis(
+                p, a, x, inv_h[a], kernel_id, periodic[a], lengths[a], shape[a], idx,
+                wts, cnt, ii, ww,
+            )  # fmt: skip
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def refresh_markers(
+    centres, velocity, omega, owner, offsets, j0, inv_h, kernel_id, periodic, lengths,
+    shape, positions, target, idx, wts, cnt,
+):  # fmt: skip
+    """Markers j0..M-1 of rigid spheres: positions ``x_p + r_l`` (wrapped into [0, L) on
+    periodic axes), target velocities ``u_p + omega_p x r_l`` and their stencils."""
+    nm = positions.shape[0]
+    nchunk = (nm - j0 + CHUNK - 1) // CHUNK
+    for t in prange(nchunk):
+        # int64 bounds: the parallel lowering types t as uint64 (a second signature)
+        p0 = np.int64(j0 + t * CHUNK)
+        p1 = np.int64(min(nm, p0 + CHUNK))
+        _refresh_run(
+            centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, lengths,
+            shape, positions, target, idx, wts, cnt, p0, p1,
+        )  # fmt: skip
