@@ -35,9 +35,10 @@ def _cross(a0, a1, a2, b0, b1, b2):
 @njit(cache=True)
 def _contact(
     i, partner, n0, n1, n2, delta, ri, rj, m_eff, wv0, wv1, wv2, wo0, wo1, wo2, vel, omega,
-    cp, dt, old_partner, old_spring,
+    law, params, kt_ratio, zeta_t, mu, dt, old_partner, old_spring,
 ):  # fmt: skip
-    """Load on sphere i from one contact.
+    """Load on sphere i from one contact (the fields of the contact record as scalars:
+    a record passed by value to this per-contact call cost some 10 % of the DEM).
 
     Returns (fx, fy, fz, tx, ty, tz, sx, sy, sz): force and torque on i, and its new spring.
     ``wv``/``wo`` are the partner's velocity and angular velocity (zero for a wall).
@@ -59,7 +60,7 @@ def _contact(
     vc2 = vel[i, 2] - wv2 + ai * ci[2] + aj * cj[2]
     vn = vc0 * n0 + vc1 * n1 + vc2 * n2  # overlap rate
     vt0, vt1, vt2 = vc0 - vn * n0, vc1 - vn * n1, vc2 - vn * n2
-    fn = normal_force(cp.law, cp.params, delta, vn, ri, rj, m_eff)
+    fn = normal_force(law, params, delta, vn, ri, rj, m_eff)
     # the spring of this pair from the last step, turned into the current tangent plane
     s0 = s1 = s2 = 0.0
     slot = -1
@@ -78,13 +79,13 @@ def _contact(
     s0 += vt0 * dt
     s1 += vt1 * dt
     s2 += vt2 * dt
-    kt = cp.kt_ratio * normal_stiffness(cp.law, cp.params, delta, ri, rj)
-    eta = 2.0 * cp.zeta_t * np.sqrt(m_eff * kt)
+    kt = kt_ratio * normal_stiffness(law, params, delta, ri, rj)
+    eta = 2.0 * zeta_t * np.sqrt(m_eff * kt)
     ft0 = -kt * s0 - eta * vt0
     ft1 = -kt * s1 - eta * vt1
     ft2 = -kt * s2 - eta * vt2
     ftm = np.sqrt(ft0 * ft0 + ft1 * ft1 + ft2 * ft2)
-    cap = cp.mu * fn
+    cap = mu * fn
     if ftm > cap:  # Coulomb sliding: cap the force, keep the spring consistent with it
         r = cap / ftm
         ft0, ft1, ft2 = ft0 * r, ft1 * r, ft2 * r
@@ -97,16 +98,18 @@ def _contact(
 
 
 @njit(cache=True, inline="always")
-def _partner(i, p, pos, radius, mass, fixed, nbr, nbr_count, lengths, periodic, walls):
-    """Partner p of sphere i (its neighbours first, then the walls as pseudo-partners):
-    (history id, sphere index or -1, unit normal n0, n1, n2, overlap, partner radius (0
-    for a wall), effective mass, lubrication radius: the reduced radius of a pair, the
-    sphere's own against a wall).
+def _partner(i, p, npair, ri, pos, radius, nbr, lengths, periodic, walls):
+    """Partner p of sphere i (its ``npair`` neighbours first, then the walls as
+    pseudo-partners; ``ri`` its radius, read once by the caller: stores into the output
+    arrays would otherwise make the compiler reload it every partner):
+    (history id, sphere index or -1, separation d0, d1, d2, its length, overlap, partner
+    radius (0 for a wall)); the unit normal is d / length.
 
-    The centre distance of a sphere pair is the minimum image on periodic axes; the overlap
-    with a wall is the radius less the gap."""
-    ri = radius[i]
-    if p < nbr_count[i]:
+    A sphere pair's separation is the minimum image on periodic axes; a wall's is its unit
+    normal with length 1, so that the normal comes out exact. Nothing divides here: the
+    normal, the effective mass and the lubrication radius are formed only for partners in
+    or near contact (most of a neighbour list is neither)."""
+    if p < npair:
         j = nbr[i, p]
         d0 = pos[j, 0] - pos[i, 0]
         d1 = pos[j, 1] - pos[i, 1]
@@ -119,13 +122,8 @@ def _partner(i, p, pos, radius, mass, fixed, nbr, nbr_count, lengths, periodic, 
             d2 -= lengths[2] * np.round(d2 / lengths[2])
         dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         rj = radius[j]
-        m_eff = mass[i] if fixed[j] else mass[i] * mass[j] / (mass[i] + mass[j])
-        inv = 1.0 / dist
-        return (
-            j, j, d0 * inv, d1 * inv, d2 * inv, ri + rj - dist, rj, m_eff,
-            2.0 * ri * rj / (ri + rj),
-        )  # fmt: skip
-    w = p - nbr_count[i]
+        return j, j, d0, d1, d2, dist, ri + rj - dist, rj
+    w = p - npair
     axis, side = walls[w, 0], walls[w, 1]
     x = pos[i, axis]
     gap = x if side == 0 else lengths[axis] - x
@@ -133,7 +131,7 @@ def _partner(i, p, pos, radius, mass, fixed, nbr, nbr_count, lengths, periodic, 
     n0 = nn if axis == 0 else 0.0
     n1 = nn if axis == 1 else 0.0
     n2 = nn if axis == 2 else 0.0
-    return -2 - w, -1, n0, n1, n2, ri - gap, 0.0, mass[i], ri
+    return -2 - w, -1, n0, n1, n2, 1.0, ri - gap, 0.0
 
 
 @njit(cache=True)
@@ -156,21 +154,29 @@ def _sphere_loads(
         torque[i, 0] = torque[i, 1] = torque[i, 2] = 0.0
         return 0
     f0 = f1 = f2 = t0 = t1 = t2 = 0.0
+    law, params, kt_ratio, zeta_t, mu = cp.law, cp.params, cp.kt_ratio, cp.zeta_t, cp.mu
+    lub_mu, lub_eps_in, lub_eps_out = cp.lub_mu, cp.lub_eps_in, cp.lub_eps_out
+    lub_compliance = cp.lub_compliance
     ri = radius[i]
     k = 0
-    for p in range(nbr_count[i] + walls.shape[0]):
-        pid, j, n0, n1, n2, delta, rj, m_eff, r_lub = _partner(
-            i, p, pos, radius, mass, fixed, nbr, nbr_count, lengths, periodic, walls
+    npair = nbr_count[i]
+    for p in range(npair + walls.shape[0]):
+        pid, j, d0, d1, d2, dist, delta, rj = _partner(
+            i, p, npair, ri, pos, radius, nbr, lengths, periodic, walls
         )
-        if j >= 0:
-            wv0, wv1, wv2 = vel[j, 0], vel[j, 1], vel[j, 2]
-            wo0, wo1, wo2 = omega[j, 0], omega[j, 1], omega[j, 2]
-        else:
-            wv0 = wv1 = wv2 = wo0 = wo1 = wo2 = 0.0
         if delta > 0.0:
+            inv = 1.0 / dist
+            n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
+            if j >= 0:
+                m_eff = mass[i] if fixed[j] else mass[i] * mass[j] / (mass[i] + mass[j])
+                wv0, wv1, wv2 = vel[j, 0], vel[j, 1], vel[j, 2]
+                wo0, wo1, wo2 = omega[j, 0], omega[j, 1], omega[j, 2]
+            else:
+                m_eff = mass[i]
+                wv0 = wv1 = wv2 = wo0 = wo1 = wo2 = 0.0
             load = _contact(
                 i, pid, n0, n1, n2, delta, ri, rj, m_eff, wv0, wv1, wv2, wo0, wo1, wo2, vel,
-                omega, cp, dt, old_partner, old_spring,
+                omega, law, params, kt_ratio, zeta_t, mu, dt, old_partner, old_spring,
             )  # fmt: skip
             f0 += load[0]
             f1 += load[1]
@@ -184,13 +190,22 @@ def _sphere_loads(
                 new_spring[i, k, 1] = load[7]
                 new_spring[i, k, 2] = load[8]
             k += 1
-        elif cp.lub_mu > 0.0:  # near contact: the unresolved lubrication force
+        elif lub_mu > 0.0:  # near contact: the unresolved lubrication force
+            r_lub = ri if j < 0 else 2.0 * ri * rj / (ri + rj)
             eps = -delta / r_lub
-            if eps < cp.lub_eps_out:
-                un = (vel[i, 0] - wv0) * n0 + (vel[i, 1] - wv1) * n1 + (vel[i, 2] - wv2) * n2
+            if eps < lub_eps_out:
+                inv = 1.0 / dist
+                n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
+                if j >= 0:
+                    un = (
+                        (vel[i, 0] - vel[j, 0]) * n0
+                        + (vel[i, 1] - vel[j, 1]) * n1
+                        + (vel[i, 2] - vel[j, 2]) * n2
+                    )
+                else:
+                    un = vel[i, 0] * n0 + vel[i, 1] * n1 + vel[i, 2] * n2
                 fl = lubrication_force(
-                    j < 0, cp.lub_mu, r_lub, un, eps, cp.lub_eps_in, cp.lub_eps_out,
-                    cp.lub_compliance,
+                    j < 0, lub_mu, r_lub, un, eps, lub_eps_in, lub_eps_out, lub_compliance,
                 )  # fmt: skip
                 f0 += fl * n0
                 f1 += fl * n1
