@@ -355,16 +355,23 @@ def _potential_elastic_reference(delta, r_i, r_j, kp):
     return f0 + k0 * (delta - lim), k0
 
 
-def normal_stiffness_reference(law, params, delta, r_i, r_j):
-    """numpy twin of :func:`normal_stiffness`."""
+def _stiffness_coefficient_reference(law, params, r_i, r_j):
+    """k of the linear law, k_H of Hertz: the coefficients of delta and delta^(3/2)."""
     r_eff = r_i if r_j <= 0.0 else r_i * r_j / (r_i + r_j)
     if law == LINEAR:
         return params[LIN_K] if params[LIN_K] > 0.0 else params[LIN_E] * r_eff
+    estar = params[HZ_ESTAR_WALL] if r_j <= 0.0 else params[HZ_ESTAR]
+    return 4.0 / 3.0 * estar * np.sqrt(r_eff)
+
+
+def normal_stiffness_reference(law, params, delta, r_i, r_j):
+    """numpy twin of :func:`normal_stiffness`."""
+    if law == LINEAR:
+        return _stiffness_coefficient_reference(law, params, r_i, r_j)
     if delta <= 0.0:
         return 0.0
     if law == HERTZ:
-        estar = params[HZ_ESTAR_WALL] if r_j <= 0.0 else params[HZ_ESTAR]
-        return 1.5 * (4.0 / 3.0) * estar * np.sqrt(r_eff) * np.sqrt(delta)
+        return 1.5 * _stiffness_coefficient_reference(law, params, r_i, r_j) * np.sqrt(delta)
     if law == POTENTIAL:
         return _potential_elastic_reference(delta, r_i, r_j, params[POT_KP])[1]
     raise ValueError(f"unknown contact law id {law}")
@@ -374,13 +381,11 @@ def normal_force_reference(law, params, delta, delta_dot, r_i, r_j, m_eff):
     """numpy twin of :func:`normal_force`: ``max(0, F_e + c delta_dot)``."""
     if delta <= 0.0:
         return 0.0
-    r_eff = r_i if r_j <= 0.0 else r_i * r_j / (r_i + r_j)
     if law == LINEAR:
-        k = normal_stiffness_reference(law, params, delta, r_i, r_j)
+        k = _stiffness_coefficient_reference(law, params, r_i, r_j)
         f = k * delta + 2.0 * params[LIN_ZETA] * np.sqrt(m_eff * k) * delta_dot
     elif law == HERTZ:
-        estar = params[HZ_ESTAR_WALL] if r_j <= 0.0 else params[HZ_ESTAR]
-        kh = 4.0 / 3.0 * estar * np.sqrt(r_eff)
+        kh = _stiffness_coefficient_reference(law, params, r_i, r_j)
         f = kh * delta**1.5 + params[HZ_BETA] * np.sqrt(m_eff * kh) * delta**0.25 * delta_dot
     elif law == POTENTIAL:
         kp = params[POT_KP]

@@ -144,19 +144,16 @@ class DEM:
                     f" {self.lub_eps_in:g} and {self.lub_eps_out:g}"
                 )
             self.lub_mu = float(fluid_viscosity)
+        #: the contact parameters as the kernels take them (one record, built once)
+        self.contact = ContactParameters.of(
+            self.law_id, self.params, self.kt_ratio, self.zeta_t, self.mu, self.lub_mu,
+            self.lub_eps_in, self.lub_eps_out, self.lub_compliance,
+        )  # fmt: skip
         self._cap = 32
         self._nbr = np.zeros((0, self._cap), np.int64)
         self._count = np.zeros(0, np.int64)
         self._moved = np.zeros(0)
         self._fresh = False  # whether the lists match the positions (see invalidate)
-
-    @property
-    def contact(self) -> ContactParameters:
-        """The contact parameters as the kernels take them (one record)."""
-        return ContactParameters.of(
-            self.law_id, self.params, self.kt_ratio, self.zeta_t, self.mu, self.lub_mu,
-            self.lub_eps_in, self.lub_eps_out, self.lub_compliance,
-        )  # fmt: skip
 
     def invalidate(self) -> None:
         """Say that positions or the sphere set changed outside ``advance``: the next step
