@@ -21,7 +21,7 @@ class RunFailure(RuntimeError):
 
 class Scheduled:
     """Something done on a :class:`~saltation_cli.config.base.Schedule` while a phase runs:
-    an output writer (:mod:`saltation_cli.io.writers`) or a :class:`Callback`.
+    an output writer (:mod:`saltation_cli.phases.writers`) or a :class:`Callback`.
 
     The case's schedule says how often (every N steps, every simulated interval, every wall
     interval); this object holds where it stands: the simulated time (and wall time) it
