@@ -23,9 +23,13 @@ import numpy as np
 
 from saltation_cli.grid import StaggeredGrid
 
-#: The smallest ghost width: the IBM's 3-point kernel reaches two cells beyond the interior
-#: for a marker in the first cell of a periodic axis (face staggering).
-MIN_GHOSTS = 2
+#: The smallest ghost width: the flow solver's stencils reach one cell beyond the interior.
+MIN_GHOSTS = 1
+
+#: The ghost width the immersed boundaries' 3-point kernel needs once it reads ghosts
+#: (:func:`ghosts_for_kernel`): it reaches two cells beyond the interior for a marker in
+#: the first cell of a periodic axis (face staggering).
+IBM_GHOSTS = 2
 
 
 def ghosts_for_kernel(half_width: float) -> int:
@@ -39,7 +43,7 @@ def ghosts_for_kernel(half_width: float) -> int:
     """
     import math
 
-    return max(MIN_GHOSTS, math.floor(half_width) + 1)
+    return max(IBM_GHOSTS, math.floor(half_width) + 1)
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,14 @@ class Domain:
                     f"axis {a}: {n} periodic cells cannot fill {self.ghosts} ghost layers"
                 )
 
+    @classmethod
+    def of(cls, grid_or_domain, ghosts: int = MIN_GHOSTS) -> Domain:
+        """``grid_or_domain`` itself if it is a Domain, else the whole of that grid with
+        ``ghosts`` ghost layers (the one-process domain)."""
+        if isinstance(grid_or_domain, Domain):
+            return grid_or_domain
+        return cls(grid_or_domain, ghosts=ghosts)
+
     # -- extents ------------------------------------------------------------------------
     def is_whole(self, axis: int) -> bool:
         """Whether the local block spans the whole grid along ``axis``."""
@@ -98,6 +110,55 @@ class Domain:
     @property
     def spacing(self) -> tuple[float, float, float]:
         return self.grid.spacing
+
+    @property
+    def cells(self) -> tuple[int, int, int]:
+        """Local interior cells per axis (the grid's cells on one process)."""
+        return self.local_cells
+
+    @property
+    def faces(self) -> tuple[int, ...]:
+        """The grid's six face codes (x_low, x_high, y_low, ...)."""
+        return self.grid.faces
+
+    @property
+    def periodic(self) -> tuple[bool, bool, bool]:
+        return self.grid.periodic
+
+    @property
+    def lengths(self) -> tuple[float, float, float]:
+        return self.grid.lengths
+
+    @property
+    def cell_volume(self) -> float:
+        return self.grid.cell_volume
+
+    @property
+    def n_cells(self) -> int:
+        """Local interior cells in all."""
+        nx, ny, nz = self.local_cells
+        return nx * ny * nz
+
+    def unknown_range(self, component: int, axis: int) -> tuple[int, int]:
+        """Stored index range [lo, hi) of the unknowns of ``component`` along ``axis``.
+
+        Centres: g .. g + n - 1. Faces normal to ``axis``: the same on a periodic axis
+        (face g + n - 1 is face g - 1), g .. g + n - 2 between walls (faces g - 1 and
+        g + n - 1 are the walls, where the velocity is zero). With g = 1 these are
+        :meth:`StaggeredGrid.unknown_range`'s.
+        """
+        n, g = self.local_cells[axis], self.ghosts
+        if component == axis and not self.periodic[axis]:
+            return g, g + n - 1
+        return g, g + n
+
+    def unknown_ranges(self, component: int) -> np.ndarray:
+        """The three [lo, hi) ranges of ``component`` as a (3, 2) int64 array."""
+        return np.array([self.unknown_range(component, a) for a in range(3)], dtype=np.int64)
+
+    def ranges(self) -> np.ndarray:
+        """Unknown ranges of all components, (3, 3, 2) int64: [component, axis, lo/hi]."""
+        return np.stack([self.unknown_ranges(c) for c in range(3)])
 
     def centres(self, axis: int) -> np.ndarray:
         """Global centre coordinates of the stored indices along ``axis`` (ghosts included)."""

@@ -48,6 +48,12 @@ class StaggeredGrid:
         return cls(tuple(cells), tuple(float(L) for L in lengths), tuple(_CODES[n] for n in names))
 
     @property
+    def ghosts(self) -> int:
+        """Ghost layers of its fields (one; a :class:`~saltation_cli.domain.Domain` may
+        have more)."""
+        return GHOSTS
+
+    @property
     def spacing(self) -> tuple[float, float, float]:
         """(dx, dy, dz) [m]."""
         return tuple(L / n for L, n in zip(self.lengths, self.cells, strict=True))

@@ -122,8 +122,10 @@ def _profile(solver, state, dt: float, repeats: int) -> dict[str, float]:
     from saltation_cli.kernels.halo import fill_velocity_halo
 
     vel, n = state.vel, solver.grid.n_cells
-    phi = np.empty(solver.grid.cells)
-    work = phi.copy()
+    dom = solver.domain
+    phi = dom.new_field()
+    work = dom.new_field()
+    work_in, phi_in = dom.interior_of(work), dom.interior_of(phi)
     rhs, rhs_old = solver.scheme.rhs, solver.scheme.rhs_old
     parts = {
         "right-hand side (halo + kernel)": lambda: solver.rhs(vel, rhs),
@@ -131,12 +133,12 @@ def _profile(solver, state, dt: float, repeats: int) -> dict[str, float]:
         "AB2 update": lambda: op.axpy_update(
             vel, 0.0, 1.5, rhs, -0.5, rhs_old, solver.body_force, solver.ranges
         ),
-        "divergence": lambda: op.divergence_f2c(vel, solver.inv_h, 1.0, solver.wrap, work),
-        "pressure solve": lambda: solver.pressure.solve(work, out=phi),
+        "divergence": lambda: op.divergence_f2c(vel, solver.inv_h, 1.0, dom.ghosts, work),
+        "pressure solve": lambda: solver.pressure.solve(work_in, out=phi_in),
         "gradient correction": lambda: op.subtract_gradient_c2f(
             vel, phi, 0.0, solver.inv_h, solver.ranges
         ),
-        "pressure update": lambda: op.combine_pressure(state.p, phi, 1.0, 0.0),
+        "pressure update": lambda: op.combine_pressure(state.p, phi, 1.0, 0.0, dom.ghosts),
     }
     return {name: _time(fn, repeats) / n * 1e9 for name, fn in parts.items()}
 

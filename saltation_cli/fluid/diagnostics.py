@@ -6,9 +6,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from saltation_cli.domain import Domain
 from saltation_cli.fluid.navier_stokes import FluidSolver, bulk_velocity
 from saltation_cli.grid import NO_SLIP, StaggeredGrid
-from saltation_cli.kernels.halo import fill_velocity_halo
 from saltation_cli.kernels.operators import divergence_f2c, max_abs_components
 
 
@@ -31,8 +31,9 @@ class Diagnostics:
         return asdict(self)
 
 
-def kinetic_energy(grid: StaggeredGrid, vel: np.ndarray) -> float:
-    """(1/2) volume mean of |u|^2, each component summed over its own unknown faces."""
+def kinetic_energy(grid: StaggeredGrid | Domain, vel: np.ndarray) -> float:
+    """(1/2) volume mean of |u|^2, each component summed over its own unknown faces
+    (``grid`` a grid, or the domain whose fields ``vel`` is of)."""
     total = 0.0
     for c in range(3):
         r = grid.unknown_range
@@ -43,33 +44,38 @@ def kinetic_energy(grid: StaggeredGrid, vel: np.ndarray) -> float:
 
 
 def relative_divergence(solver: FluidSolver, vel: np.ndarray, work: np.ndarray) -> float:
-    """max |div u| * dx / max |u| (0 for a fluid at rest)."""
-    divergence_f2c(vel, solver.inv_h, 1.0, solver.wrap, work)
+    """max |div u| * dx / max |u| (0 for a fluid at rest); ``vel``'s ghosts filled,
+    ``work`` a cell-centred scratch field of the solver's domain."""
+    divergence_f2c(vel, solver.inv_h, 1.0, solver.domain.ghosts, work)
+    div = solver.domain.interior_of(work)
     umax = float(max_abs_components(vel, solver.ranges).max())
-    return 0.0 if umax == 0.0 else float(np.abs(work).max()) * min(solver.grid.spacing) / umax
+    return 0.0 if umax == 0.0 else float(np.abs(div).max()) * min(solver.grid.spacing) / umax
 
 
-def wall_shear(grid: StaggeredGrid, vel: np.ndarray, nu: float) -> tuple[float, float]:
-    """Plane-averaged nu dU/dy at the no-slip y walls (0 where the face is not no-slip).
+def wall_shear(grid: StaggeredGrid | Domain, vel: np.ndarray, nu: float) -> tuple[float, float]:
+    """Plane-averaged nu dU/dy at the no-slip y walls (0 where the face is not no-slip);
+    ``grid`` a grid, or the domain whose fields ``vel`` is of.
 
     With the mirrored ghost, dU/dy at the wall is (u_1 - u_ghost) / dy = 2 u_1 / dy.
     """
     dy = grid.spacing[1]
+    g = grid.ghosts
     ny = grid.cells[1]
-    inner_x = slice(1, grid.cells[0] + 1)
-    inner_z = slice(1, grid.cells[2] + 1)
+    inner_x = slice(g, grid.cells[0] + g)
+    inner_z = slice(g, grid.cells[2] + g)
     low = high = 0.0
     if grid.faces[2] == NO_SLIP:
-        low = nu * 2.0 * float(vel[0, inner_x, 1, inner_z].mean()) / dy
+        low = nu * 2.0 * float(vel[0, inner_x, g, inner_z].mean()) / dy
     if grid.faces[3] == NO_SLIP:
-        high = nu * 2.0 * float(vel[0, inner_x, ny, inner_z].mean()) / dy
+        high = nu * 2.0 * float(vel[0, inner_x, ny + g - 1, inner_z].mean()) / dy
     return low, high
 
 
 def diagnose(solver: FluidSolver, state, dt: float, work: np.ndarray) -> Diagnostics:
-    """All diagnostics of the current state; ``work`` is a scratch array of interior shape."""
-    grid = solver.grid
-    fill_velocity_halo(state.vel, grid.faces)
+    """All diagnostics of the current state; ``work`` is a cell-centred scratch field
+    of the solver's domain (``solver.domain.new_field()``)."""
+    grid = solver.domain
+    solver.halo.fill_velocity(state.vel)
     low, high = wall_shear(grid, state.vel, solver.nu)
     return Diagnostics(
         step=state.clock.step,

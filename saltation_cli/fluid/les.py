@@ -3,7 +3,7 @@
 :data:`CLOSURES` maps the names of ``[les] closure`` (``"wale"``, ``"smagorinsky"``,
 ``"none"``) to closure objects. Each has a ``default_constant`` and the method::
 
-    eddy_viscosity(vel, spacing, out, *, u_tau, nu, constant, walls, solid=None)
+    eddy_viscosity(vel, spacing, out, *, u_tau, nu, constant, walls, solid=None, ghosts=1)
 
 that writes ``nu_t`` at the interior cell centres of ``out`` with the numba kernels of
 :mod:`saltation_cli.kernels.sgs`, and a ``reference`` method with the same arguments (less
@@ -11,7 +11,8 @@ that writes ``nu_t`` at the interior cell centres of ``out`` with the numba kern
 ``saltation_cli/kernels/README.md``: ``vel`` has shape ``(3, nx + 2, ny + 2, nz + 2)``
 (``u``, ``v``, ``w`` on the x-, y-, z-faces, ghosts filled by the caller), ``out`` and
 ``solid`` have the cell-centred shape ``(nx + 2, ny + 2, nz + 2)``; the ghost layer of
-``out`` is never written. y (axis 1) is the wall-normal direction.
+``out`` is never written. With ``ghosts=g`` every shape is n + 2 g instead (the
+:class:`~saltation_cli.domain.Domain`'s fields). y (axis 1) is the wall-normal direction.
 """
 
 from __future__ import annotations
@@ -24,9 +25,9 @@ import numpy as np
 
 from saltation_cli.kernels.sgs import (
     NO_SOLID,
-    smagorinsky_kernel,
+    smagorinsky_kernel_for,
     smagorinsky_reference,
-    wale_kernel,
+    wale_kernel_for,
     wale_reference,
 )
 
@@ -122,7 +123,7 @@ class EddyViscosityClosure:
         )
 
     def eddy_viscosity(
-        self, vel, spacing, out, *, u_tau, nu, constant, walls, solid=None
+        self, vel, spacing, out, *, u_tau, nu, constant, walls, solid=None, ghosts=1
     ) -> np.ndarray:
         """Write the eddy viscosity ``nu_t`` at the interior cell centres of ``out``.
 
@@ -145,6 +146,8 @@ class EddyViscosityClosure:
             Whether the y faces ``y = 0`` and ``y = Ly`` are no-slip walls.
         solid : ndarray, shape (nx + 2, ny + 2, nz + 2), optional
             Cell-centred solid volume fraction; ``nu_t = 0`` where it is ``>= 0.5``.
+        ghosts : int, default 1
+            Ghost layers g of every array (shapes n + 2 g; interior cells g .. g + n - 1).
 
         Returns
         -------
@@ -160,7 +163,7 @@ class EddyViscosityClosure:
             vel, spacing, u_tau=u_tau, nu=nu, constant=constant, walls=walls, solid=solid
         )
         out = _output(out, args["vel"])
-        self._write(out=out, **args)
+        self._write(out=out, ghosts=int(ghosts), **args)
         return out
 
     def reference(self, vel, spacing, *, u_tau, nu, constant, walls, solid=None) -> np.ndarray:
@@ -173,7 +176,7 @@ class EddyViscosityClosure:
         )
         return self._reference(**args)
 
-    def _write(self, *, out, vel, spacing, u_tau, nu, constant, walls, solid) -> None:
+    def _write(self, *, out, vel, spacing, u_tau, nu, constant, walls, solid, ghosts) -> None:
         raise NotImplementedError
 
     def _reference(self, *, vel, spacing, u_tau, nu, constant, walls, solid) -> np.ndarray:
@@ -213,9 +216,9 @@ class Wale(EddyViscosityClosure):
     name: ClassVar[str] = "wale"
     default_constant: ClassVar[float] = 0.5
 
-    def _write(self, *, out, vel, spacing, u_tau, nu, constant, walls, solid) -> None:
+    def _write(self, *, out, vel, spacing, u_tau, nu, constant, walls, solid, ghosts) -> None:
         use = solid is not None
-        wale_kernel(vel, *spacing, constant, solid if use else NO_SOLID, use, out)
+        wale_kernel_for(ghosts)(vel, *spacing, constant, solid if use else NO_SOLID, use, out)
 
     def _reference(self, *, vel, spacing, u_tau, nu, constant, walls, solid) -> np.ndarray:
         return wale_reference(vel, spacing, constant, solid)
@@ -251,9 +254,9 @@ class Smagorinsky(EddyViscosityClosure):
     def __init__(self, a_plus: float = 25.0) -> None:
         self.a_plus = _real("a_plus", a_plus, positive=True)
 
-    def _write(self, *, out, vel, spacing, u_tau, nu, constant, walls, solid) -> None:
+    def _write(self, *, out, vel, spacing, u_tau, nu, constant, walls, solid, ghosts) -> None:
         use = solid is not None
-        smagorinsky_kernel(
+        smagorinsky_kernel_for(ghosts)(
             vel,
             *spacing,
             constant,
@@ -287,8 +290,9 @@ class NoClosure(EddyViscosityClosure):
     name: ClassVar[str] = "none"
     default_constant: ClassVar[float] = 0.0
 
-    def _write(self, *, out, vel, spacing, u_tau, nu, constant, walls, solid) -> None:
-        out[1:-1, 1:-1, 1:-1] = 0.0
+    def _write(self, *, out, vel, spacing, u_tau, nu, constant, walls, solid, ghosts) -> None:
+        g = ghosts
+        out[g:-g, g:-g, g:-g] = 0.0
 
     def _reference(self, *, vel, spacing, u_tau, nu, constant, walls, solid) -> np.ndarray:
         return np.zeros(tuple(s - 2 for s in vel.shape[1:]))

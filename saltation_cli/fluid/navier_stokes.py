@@ -15,10 +15,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from saltation_cli.domain import Domain
 from saltation_cli.fluid.poisson import PoissonSolver
 from saltation_cli.fluid.timesteppers import TIME_SCHEMES
 from saltation_cli.grid import StaggeredGrid
-from saltation_cli.kernels.halo import WALL_ZERO_SIGNS, fill_scalar_halo, fill_velocity_halo
+from saltation_cli.halo import Halo
+from saltation_cli.kernels.halo import NEUMANN_SIGNS, WALL_ZERO_SIGNS
 from saltation_cli.kernels.operators import (
     centre_cfl_rate,
     combine_pressure,
@@ -36,9 +38,15 @@ if TYPE_CHECKING:
 class FluidSolver:
     """Advance a :class:`FlowState` on a :class:`StaggeredGrid`.
 
+    The fields live on a :class:`~saltation_cli.domain.Domain` (``solver.domain``): the
+    block of the grid this process holds with its ghost layers, filled by one
+    :class:`~saltation_cli.halo.Halo`; the kernels read the ghosts and never wrap a
+    periodic index.
+
     Parameters
     ----------
-    grid : the grid and its boundary conditions.
+    grid : the grid and its boundary conditions, or a Domain of it (a bare grid is the
+        one-process domain with one ghost layer).
     nu : kinematic viscosity [m^2/s].
     body_force : constant body force per unit mass (fx, fy, fz) [m/s^2].
     bulk_velocity : if given, the streamwise bulk velocity is held at this value [m/s] by a
@@ -75,27 +83,31 @@ class FluidSolver:
     ) -> None:
         if scheme not in TIME_SCHEMES:
             raise ValueError(f"unknown time scheme {scheme!r}; known: {sorted(TIME_SCHEMES)}")
+        domain = Domain.of(grid)
+        grid = domain.grid
         if bulk_velocity is not None and not grid.periodic[0]:
             raise ValueError("a constant flow rate needs a periodic x axis")
         self.grid = grid
+        self.domain = domain
+        self.halo = Halo(domain)
         self.nu = float(nu)
-        self.scheme = TIME_SCHEMES[scheme](grid)
+        self.scheme = TIME_SCHEMES[scheme](domain)
         self.body_force = np.asarray(body_force, dtype=np.float64)
         self.bulk_velocity = bulk_velocity
         self.closure = closure
         self.closure_constant = closure_constant
         self.u_tau = u_tau
         self.inv_h = 1.0 / np.asarray(grid.spacing)
-        self.ranges = grid.ranges()
-        self.wrap = grid.wrap()
+        self.ranges = domain.ranges()
         if pressure is None:
             pressure = PoissonSolver(
-                grid.cells, grid.spacing, grid.periodic, wall_method=wall_method, workers=workers
+                domain.cells, grid.spacing, grid.periodic, wall_method=wall_method, workers=workers
             )
         self.pressure = pressure
         self.immersed = immersed
-        self._phi = np.empty(grid.cells)  # divergence, then (in place) the potential
-        self._nu_t = grid.new_field() if closure is not None else None
+        self._phi = domain.new_field()  # divergence, then (in place) the potential
+        self._nu_t = domain.new_field() if closure is not None else None
+        self._periodic_axes = tuple(a for a in range(3) if grid.periodic[a])
         self.nu_t = self._nu_t
         faces = grid.faces
         self._y_walls = (faces[2] == 1, faces[3] == 1)  # no-slip y faces, for Van Driest
@@ -131,7 +143,7 @@ class FluidSolver:
 
     def rhs(self, vel: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Fill ghosts and write the explicit right-hand side h(u) into ``out`` (returned)."""
-        fill_velocity_halo(vel, self.grid.faces)
+        self.halo.fill_velocity(vel)
         if self.nu_t is None:
             momentum_rhs(vel, self.nu, self.inv_h, self.ranges, out)
         else:
@@ -143,8 +155,9 @@ class FluidSolver:
                 nu=self.nu,
                 constant=self.closure_constant,
                 walls=self._y_walls,
+                ghosts=self.domain.ghosts,
             )
-            fill_scalar_halo(self.nu_t, self.grid.faces, WALL_ZERO_SIGNS)
+            self.halo.fill_scalar(self.nu_t, WALL_ZERO_SIGNS)
             momentum_rhs_les(vel, self.nu, self.nu_t, self.inv_h, self.ranges, out)
         return out
 
@@ -160,26 +173,34 @@ class FluidSolver:
 
     def project(self, vel: np.ndarray, scale: float) -> np.ndarray:
         r"""Make ``vel`` divergence-free: solve :math:`\nabla^2\phi = \nabla\cdot u / s`,
-        :math:`u \leftarrow u - s \nabla\phi`; return :math:`\phi` (interior cells).
+        :math:`u \leftarrow u - s \nabla\phi`; return :math:`\phi` (cell-centred, with
+        the domain's ghosts).
 
-        ``vel`` needs no ghosts: the divergence wraps periodic axes itself, and the wall
-        faces hold zero normal velocity.
+        The ghosts of the periodic axes are filled first (the divergence of the first cell
+        reads the image of the last face); the wall faces hold zero normal velocity. The
+        pressure solver works on the interior view of ``phi``; the halo then gives
+        ``phi`` its periodic images for the gradient.
         """
-        divergence_f2c(vel, self.inv_h, 1.0 / scale, self.wrap, self._phi)
-        self.pressure.solve(self._phi, out=self._phi)
-        subtract_gradient_c2f(vel, self._phi, scale, self.inv_h, self.ranges)
-        return self._phi
+        if self._periodic_axes:
+            self.halo.fill_velocity(vel, self._periodic_axes)
+        phi = self._phi
+        divergence_f2c(vel, self.inv_h, 1.0 / scale, self.domain.ghosts, phi)
+        inner = self.domain.interior_of(phi)
+        self.pressure.solve(inner, out=inner)
+        self.halo.fill_scalar(phi, NEUMANN_SIGNS)
+        subtract_gradient_c2f(vel, phi, scale, self.inv_h, self.ranges)
+        return phi
 
     def set_pressure(self, state: FlowState, phi: np.ndarray, a: float, b: float) -> None:
-        """p <- (phi - b p) / a in the interior, then fill the pressure ghosts."""
-        combine_pressure(state.p, phi, a, b)
+        """p <- (phi - b p) / a in the interior (``phi`` as :meth:`project` returns it)."""
+        combine_pressure(state.p, phi, a, b, self.domain.ghosts)
 
     # -- the step ----------------------------------------------------------------------
     def step(self, state: FlowState, dt: float) -> None:
         """Advance ``state`` by ``dt`` [s] with the configured scheme."""
         self.scheme.step(self, state, dt)
         if self.bulk_velocity is not None:
-            du = self.bulk_velocity - bulk_velocity(self.grid, state.vel)
+            du = self.bulk_velocity - bulk_velocity(self.domain, state.vel)
             r = self.ranges[0]
             state.vel[0, r[0, 0] : r[0, 1], r[1, 0] : r[1, 1], r[2, 0] : r[2, 1]] += du
             state.pressure_gradient = du / dt
@@ -189,23 +210,24 @@ class FluidSolver:
         # ghosts consistent with the new unknowns, so that whatever reads them next (the
         # CFL rate of the next dt, diagnostics, statistics) sees the same field whether or
         # not an output filled them
-        fill_velocity_halo(state.vel, self.grid.faces)
+        self.halo.fill_velocity(state.vel)
 
     def stable_dt(self, vel: np.ndarray, cfl: float, viscous_limit: float) -> float:
         """The largest dt with CFL number ``cfl`` and within ``viscous_limit`` of the
         explicit diffusion limit :math:`1 / (2 \\nu_e \\sum_a 1/h_a^2)`."""
-        rate = centre_cfl_rate(vel, self.inv_h)
+        rate = centre_cfl_rate(vel, self.inv_h, self.domain.ghosts)
         nu_max = self.nu + (float(self.nu_t.max()) if self.nu_t is not None else 0.0)
         dt_visc = viscous_limit / (2.0 * nu_max * float((self.inv_h**2).sum()))
         return dt_visc if rate == 0.0 else min(cfl / rate, dt_visc)
 
     def cfl(self, vel: np.ndarray, dt: float) -> float:
         """The convective CFL number dt max(|u|/dx + |v|/dy + |w|/dz)."""
-        return float(centre_cfl_rate(vel, self.inv_h)) * dt
+        return float(centre_cfl_rate(vel, self.inv_h, self.domain.ghosts)) * dt
 
 
-def bulk_velocity(grid: StaggeredGrid, vel: np.ndarray) -> float:
-    """Volume-averaged streamwise velocity over the box [m/s]."""
+def bulk_velocity(grid: StaggeredGrid | Domain, vel: np.ndarray) -> float:
+    """Volume-averaged streamwise velocity over the box [m/s] (``grid`` a grid, or the
+    domain whose fields ``vel`` is of)."""
     r = grid.unknown_ranges(0)
     block = vel[0, r[0, 0] : r[0, 1], r[1, 0] : r[1, 1], r[2, 0] : r[2, 1]]
     return float(block.sum()) / grid.n_cells

@@ -30,6 +30,7 @@ Each kernel has a plain numpy twin (vectorized, no loops over cells):
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
 from numba import njit, prange
@@ -54,6 +55,10 @@ SOLID_THRESHOLD = 0.5
 #: Placeholder ``solid`` argument for the kernels when there is no mask (``use_solid=False``).
 #: Never written; left writeable so that it has the same numba type as a real mask.
 NO_SOLID = np.zeros((1, 1, 1), dtype=np.float64)
+
+# The kernels are built per ghost width g (``*_for(g)``; interior cells g .. g + n - 1);
+# their innermost loops run from 0 with k = kk + g, as in kernels/operators.py (a loop
+# from g > 1 compiled to gathers).
 
 
 def filter_width(dx: float, dy: float, dz: float) -> float:
@@ -112,192 +117,225 @@ def _gradient_at(vel, i, j, k, rdx, rdy, rdz, qdx, qdy, qdz):  # pragma: no cove
     return g00, g01, g02, g10, g11, g12, g20, g21, g22
 
 
-@njit(cache=True, parallel=True, fastmath=False)
-def velocity_gradient_kernel(vel, dx, dy, dz, grad):  # pragma: no cover - compiled
-    """Velocity-gradient tensor at the interior cell centres, written in place.
+@cache
+def velocity_gradient_kernel_for(g: int):
+    """:func:`velocity_gradient_kernel` on ``g`` ghost layers (shapes n + 2 g)."""
 
-    Parameters
-    ----------
-    vel : ndarray, shape (3, nx + 2, ny + 2, nz + 2), float64
-        Face velocities with filled ghosts.
-    dx, dy, dz : float
-        Cell sizes.
-    grad : ndarray, shape (3, 3, nx + 2, ny + 2, nz + 2), float64
-        Output: ``grad[a, b, i, j, k] = du_a/dx_b`` at the interior centres; ghosts untouched.
-    """
-    nx = vel.shape[1] - 2
-    ny = vel.shape[2] - 2
-    nz = vel.shape[3] - 2
-    rdx = 1.0 / dx
-    rdy = 1.0 / dy
-    rdz = 1.0 / dz
-    qdx = 0.25 / dx
-    qdy = 0.25 / dy
-    qdz = 0.25 / dz
-    for i in prange(1, nx + 1):
-        for j in range(1, ny + 1):
-            for k in range(1, nz + 1):
-                g00, g01, g02, g10, g11, g12, g20, g21, g22 = _gradient_at(
-                    vel, i, j, k, rdx, rdy, rdz, qdx, qdy, qdz
-                )
-                grad[0, 0, i, j, k] = g00
-                grad[0, 1, i, j, k] = g01
-                grad[0, 2, i, j, k] = g02
-                grad[1, 0, i, j, k] = g10
-                grad[1, 1, i, j, k] = g11
-                grad[1, 2, i, j, k] = g12
-                grad[2, 0, i, j, k] = g20
-                grad[2, 1, i, j, k] = g21
-                grad[2, 2, i, j, k] = g22
+    @njit(cache=True, parallel=True, fastmath=False)
+    def velocity_gradient_kernel(vel, dx, dy, dz, grad):  # pragma: no cover - compiled
+        """Velocity-gradient tensor at the interior cell centres, written in place.
+
+        Parameters
+        ----------
+        vel : ndarray, shape (3, nx + 2, ny + 2, nz + 2), float64
+            Face velocities with filled ghosts.
+        dx, dy, dz : float
+            Cell sizes.
+        grad : ndarray, shape (3, 3, nx + 2, ny + 2, nz + 2), float64
+            Output: ``grad[a, b, i, j, k] = du_a/dx_b`` at the interior centres; ghosts untouched.
+        """
+        nx = vel.shape[1] - 2 * g
+        ny = vel.shape[2] - 2 * g
+        nz = vel.shape[3] - 2 * g
+        rdx = 1.0 / dx
+        rdy = 1.0 / dy
+        rdz = 1.0 / dz
+        qdx = 0.25 / dx
+        qdy = 0.25 / dy
+        qdz = 0.25 / dz
+        for i in prange(g, nx + g):
+            for j in range(g, ny + g):
+                for kk in range(nz):
+                    k = kk + g
+                    g00, g01, g02, g10, g11, g12, g20, g21, g22 = _gradient_at(
+                        vel, i, j, k, rdx, rdy, rdz, qdx, qdy, qdz
+                    )
+                    grad[0, 0, i, j, k] = g00
+                    grad[0, 1, i, j, k] = g01
+                    grad[0, 2, i, j, k] = g02
+                    grad[1, 0, i, j, k] = g10
+                    grad[1, 1, i, j, k] = g11
+                    grad[1, 2, i, j, k] = g12
+                    grad[2, 0, i, j, k] = g20
+                    grad[2, 1, i, j, k] = g21
+                    grad[2, 2, i, j, k] = g22
+
+    return velocity_gradient_kernel
 
 
-@njit(cache=True, parallel=True, fastmath=False)
-def wale_kernel(vel, dx, dy, dz, c_w, solid, use_solid, out):  # pragma: no cover - compiled
-    """WALE eddy viscosity (Nicoud & Ducros 1999) at the interior cell centres, in place.
+@cache
+def wale_kernel_for(g: int):
+    """:func:`wale_kernel` on ``g`` ghost layers (shapes n + 2 g)."""
 
-    Parameters
-    ----------
-    vel : ndarray, shape (3, nx + 2, ny + 2, nz + 2), float64
-        Face velocities with filled ghosts.
-    dx, dy, dz : float
-        Cell sizes.
-    c_w : float
-        Model constant ``C_w``.
-    solid : ndarray, shape (nx + 2, ny + 2, nz + 2) (any 3-D float64 if unused)
-        Cell-centred solid volume fraction.
-    use_solid : bool
-        Apply the mask: ``nu_t = 0`` where ``solid >= 0.5``.
-    out : ndarray, shape (nx + 2, ny + 2, nz + 2), float64
-        Output ``nu_t`` at the interior centres; ghosts untouched.
+    @njit(cache=True, parallel=True, fastmath=False)
+    def wale_kernel(vel, dx, dy, dz, c_w, solid, use_solid, out):  # pragma: no cover
+        """WALE eddy viscosity (Nicoud & Ducros 1999) at the interior cell centres, in place.
 
-    Notes
-    -----
-    With ``S = (g + g^T)/2``, ``g2 = g g`` and ``Sd = (g2 + g2^T)/2 - tr(g2) I / 3``::
+        Parameters
+        ----------
+        vel : ndarray, shape (3, nx + 2, ny + 2, nz + 2), float64
+            Face velocities with filled ghosts.
+        dx, dy, dz : float
+            Cell sizes.
+        c_w : float
+            Model constant ``C_w``.
+        solid : ndarray, shape (nx + 2, ny + 2, nz + 2) (any 3-D float64 if unused)
+            Cell-centred solid volume fraction.
+        use_solid : bool
+            Apply the mask: ``nu_t = 0`` where ``solid >= 0.5``.
+        out : ndarray, shape (nx + 2, ny + 2, nz + 2), float64
+            Output ``nu_t`` at the interior centres; ghosts untouched.
 
-        nu_t = (C_w Delta)^2 (Sd:Sd)^(3/2) / ((S:S)^(5/2) + (Sd:Sd)^(5/4)),
+        Notes
+        -----
+        With ``S = (g + g^T)/2``, ``g2 = g g`` and ``Sd = (g2 + g2^T)/2 - tr(g2) I / 3``::
 
-    ``Delta = (dx dy dz)^(1/3)``, and ``nu_t = 0`` where the denominator vanishes (which
-    implies ``Sd = 0``). The powers are formed with ``sqrt`` only.
-    """
-    nx = vel.shape[1] - 2
-    ny = vel.shape[2] - 2
-    nz = vel.shape[3] - 2
-    rdx = 1.0 / dx
-    rdy = 1.0 / dy
-    rdz = 1.0 / dz
-    qdx = 0.25 / dx
-    qdy = 0.25 / dy
-    qdz = 0.25 / dz
-    cd = c_w * (dx * dy * dz) ** (1.0 / 3.0)
-    coef = cd * cd
-    third = 1.0 / 3.0
-    for i in prange(1, nx + 1):
-        for j in range(1, ny + 1):
-            for k in range(1, nz + 1):
-                if use_solid and solid[i, j, k] >= 0.5:
-                    out[i, j, k] = 0.0
-                    continue
-                g00, g01, g02, g10, g11, g12, g20, g21, g22 = _gradient_at(
-                    vel, i, j, k, rdx, rdy, rdz, qdx, qdy, qdz
-                )
-                ss = _strain_squared(g00, g01, g02, g10, g11, g12, g20, g21, g22)
-                # g2 = g . g
-                h00 = g00 * g00 + g01 * g10 + g02 * g20
-                h01 = g00 * g01 + g01 * g11 + g02 * g21
-                h02 = g00 * g02 + g01 * g12 + g02 * g22
-                h10 = g10 * g00 + g11 * g10 + g12 * g20
-                h11 = g10 * g01 + g11 * g11 + g12 * g21
-                h12 = g10 * g02 + g11 * g12 + g12 * g22
-                h20 = g20 * g00 + g21 * g10 + g22 * g20
-                h21 = g20 * g01 + g21 * g11 + g22 * g21
-                h22 = g20 * g02 + g21 * g12 + g22 * g22
-                tr = third * (h00 + h11 + h22)
-                d00 = h00 - tr
-                d11 = h11 - tr
-                d22 = h22 - tr
-                d01 = 0.5 * (h01 + h10)
-                d02 = 0.5 * (h02 + h20)
-                d12 = 0.5 * (h12 + h21)
-                sdsd = d00 * d00 + d11 * d11 + d22 * d22 + 2.0 * (d01 * d01 + d02 * d02 + d12 * d12)
-                root_sd = math.sqrt(sdsd)
-                den = ss * ss * math.sqrt(ss) + sdsd * math.sqrt(root_sd)
-                if den > 0.0:
-                    out[i, j, k] = coef * sdsd * root_sd / den
+            nu_t = (C_w Delta)^2 (Sd:Sd)^(3/2) / ((S:S)^(5/2) + (Sd:Sd)^(5/4)),
+
+        ``Delta = (dx dy dz)^(1/3)``, and ``nu_t = 0`` where the denominator vanishes (which
+        implies ``Sd = 0``). The powers are formed with ``sqrt`` only.
+        """
+        nx = vel.shape[1] - 2 * g
+        ny = vel.shape[2] - 2 * g
+        nz = vel.shape[3] - 2 * g
+        rdx = 1.0 / dx
+        rdy = 1.0 / dy
+        rdz = 1.0 / dz
+        qdx = 0.25 / dx
+        qdy = 0.25 / dy
+        qdz = 0.25 / dz
+        cd = c_w * (dx * dy * dz) ** (1.0 / 3.0)
+        coef = cd * cd
+        third = 1.0 / 3.0
+        for i in prange(g, nx + g):
+            for j in range(g, ny + g):
+                for kk in range(nz):
+                    k = kk + g
+                    if use_solid and solid[i, j, k] >= 0.5:
+                        out[i, j, k] = 0.0
+                        continue
+                    g00, g01, g02, g10, g11, g12, g20, g21, g22 = _gradient_at(
+                        vel, i, j, k, rdx, rdy, rdz, qdx, qdy, qdz
+                    )
+                    ss = _strain_squared(g00, g01, g02, g10, g11, g12, g20, g21, g22)
+                    # g2 = g . g
+                    h00 = g00 * g00 + g01 * g10 + g02 * g20
+                    h01 = g00 * g01 + g01 * g11 + g02 * g21
+                    h02 = g00 * g02 + g01 * g12 + g02 * g22
+                    h10 = g10 * g00 + g11 * g10 + g12 * g20
+                    h11 = g10 * g01 + g11 * g11 + g12 * g21
+                    h12 = g10 * g02 + g11 * g12 + g12 * g22
+                    h20 = g20 * g00 + g21 * g10 + g22 * g20
+                    h21 = g20 * g01 + g21 * g11 + g22 * g21
+                    h22 = g20 * g02 + g21 * g12 + g22 * g22
+                    tr = third * (h00 + h11 + h22)
+                    d00 = h00 - tr
+                    d11 = h11 - tr
+                    d22 = h22 - tr
+                    d01 = 0.5 * (h01 + h10)
+                    d02 = 0.5 * (h02 + h20)
+                    d12 = 0.5 * (h12 + h21)
+                    sdsd = (
+                        d00 * d00
+                        + d11 * d11
+                        + d22 * d22
+                        + 2.0 * (d01 * d01 + d02 * d02 + d12 * d12)
+                    )
+                    root_sd = math.sqrt(sdsd)
+                    den = ss * ss * math.sqrt(ss) + sdsd * math.sqrt(root_sd)
+                    if den > 0.0:
+                        out[i, j, k] = coef * sdsd * root_sd / den
+                    else:
+                        out[i, j, k] = 0.0
+
+    return wale_kernel
+
+
+@cache
+def smagorinsky_kernel_for(g: int):
+    """:func:`smagorinsky_kernel` on ``g`` ghost layers (shapes n + 2 g)."""
+
+    @njit(cache=True, parallel=True, fastmath=False)
+    def smagorinsky_kernel(
+        vel, dx, dy, dz, c_s, a_plus, u_tau, nu, wall_lo, wall_hi, solid, use_solid, out
+    ):  # pragma: no cover - compiled
+        """Van Driest damped Smagorinsky eddy viscosity at the interior cell centres, in
+        place.
+
+        Parameters
+        ----------
+        vel : ndarray, shape (3, nx + 2, ny + 2, nz + 2), float64
+            Face velocities with filled ghosts.
+        dx, dy, dz : float
+            Cell sizes.
+        c_s : float
+            Smagorinsky constant ``C_s``.
+        a_plus : float
+            Van Driest constant ``A+``.
+        u_tau : float
+            Friction velocity of the damping.
+        nu : float
+            Kinematic viscosity of the damping.
+        wall_lo, wall_hi : bool
+            No-slip wall at ``y = 0`` / at ``y = Ly = ny dy``.
+        solid : ndarray, shape (nx + 2, ny + 2, nz + 2) (any 3-D float64 if unused)
+            Cell-centred solid volume fraction.
+        use_solid : bool
+            Apply the mask: ``nu_t = 0`` where ``solid >= 0.5``.
+        out : ndarray, shape (nx + 2, ny + 2, nz + 2), float64
+            Output ``nu_t`` at the interior centres; ghosts untouched.
+
+        Notes
+        -----
+        ``nu_t = (C_s Delta f)^2 |S|``, ``|S| = sqrt(2 S:S)``, ``f = 1 - exp(-y+ / A+)``
+        (evaluated as ``-expm1(-y+ / A+)``), ``y+ = y_wall u_tau / nu`` with ``y_wall`` the
+        distance of the cell centre ``(j - 1/2) dy`` to the nearest no-slip y wall; ``f = 1``
+        without one.
+        """
+        nx = vel.shape[1] - 2 * g
+        ny = vel.shape[2] - 2 * g
+        nz = vel.shape[3] - 2 * g
+        rdx = 1.0 / dx
+        rdy = 1.0 / dy
+        rdz = 1.0 / dz
+        qdx = 0.25 / dx
+        qdy = 0.25 / dy
+        qdz = 0.25 / dz
+        delta = (dx * dy * dz) ** (1.0 / 3.0)
+        ly = ny * dy
+        for i in prange(g, nx + g):
+            for j in range(g, ny + g):
+                if wall_lo or wall_hi:
+                    yc = (j - g + 0.5) * dy
+                    if wall_lo and wall_hi:
+                        yw = min(yc, ly - yc)
+                    elif wall_lo:
+                        yw = yc
+                    else:
+                        yw = ly - yc
+                    f = -math.expm1(-(yw * u_tau / nu) / a_plus)
                 else:
-                    out[i, j, k] = 0.0
+                    f = 1.0
+                cdf = c_s * delta * f
+                coef = cdf * cdf
+                for kk in range(nz):
+                    k = kk + g
+                    if use_solid and solid[i, j, k] >= 0.5:
+                        out[i, j, k] = 0.0
+                        continue
+                    g00, g01, g02, g10, g11, g12, g20, g21, g22 = _gradient_at(
+                        vel, i, j, k, rdx, rdy, rdz, qdx, qdy, qdz
+                    )
+                    ss = _strain_squared(g00, g01, g02, g10, g11, g12, g20, g21, g22)
+                    out[i, j, k] = coef * math.sqrt(2.0 * ss)
+
+    return smagorinsky_kernel
 
 
-@njit(cache=True, parallel=True, fastmath=False)
-def smagorinsky_kernel(
-    vel, dx, dy, dz, c_s, a_plus, u_tau, nu, wall_lo, wall_hi, solid, use_solid, out
-):  # pragma: no cover - compiled
-    """Van Driest damped Smagorinsky eddy viscosity at the interior cell centres, in place.
-
-    Parameters
-    ----------
-    vel : ndarray, shape (3, nx + 2, ny + 2, nz + 2), float64
-        Face velocities with filled ghosts.
-    dx, dy, dz : float
-        Cell sizes.
-    c_s : float
-        Smagorinsky constant ``C_s``.
-    a_plus : float
-        Van Driest constant ``A+``.
-    u_tau : float
-        Friction velocity of the damping.
-    nu : float
-        Kinematic viscosity of the damping.
-    wall_lo, wall_hi : bool
-        No-slip wall at ``y = 0`` / at ``y = Ly = ny dy``.
-    solid : ndarray, shape (nx + 2, ny + 2, nz + 2) (any 3-D float64 if unused)
-        Cell-centred solid volume fraction.
-    use_solid : bool
-        Apply the mask: ``nu_t = 0`` where ``solid >= 0.5``.
-    out : ndarray, shape (nx + 2, ny + 2, nz + 2), float64
-        Output ``nu_t`` at the interior centres; ghosts untouched.
-
-    Notes
-    -----
-    ``nu_t = (C_s Delta f)^2 |S|``, ``|S| = sqrt(2 S:S)``, ``f = 1 - exp(-y+ / A+)``
-    (evaluated as ``-expm1(-y+ / A+)``), ``y+ = y_wall u_tau / nu`` with ``y_wall`` the
-    distance of the cell centre ``(j - 1/2) dy`` to the nearest no-slip y wall; ``f = 1``
-    without one.
-    """
-    nx = vel.shape[1] - 2
-    ny = vel.shape[2] - 2
-    nz = vel.shape[3] - 2
-    rdx = 1.0 / dx
-    rdy = 1.0 / dy
-    rdz = 1.0 / dz
-    qdx = 0.25 / dx
-    qdy = 0.25 / dy
-    qdz = 0.25 / dz
-    delta = (dx * dy * dz) ** (1.0 / 3.0)
-    ly = ny * dy
-    for i in prange(1, nx + 1):
-        for j in range(1, ny + 1):
-            if wall_lo or wall_hi:
-                yc = (j - 0.5) * dy
-                if wall_lo and wall_hi:
-                    yw = min(yc, ly - yc)
-                elif wall_lo:
-                    yw = yc
-                else:
-                    yw = ly - yc
-                f = -math.expm1(-(yw * u_tau / nu) / a_plus)
-            else:
-                f = 1.0
-            cdf = c_s * delta * f
-            coef = cdf * cdf
-            for k in range(1, nz + 1):
-                if use_solid and solid[i, j, k] >= 0.5:
-                    out[i, j, k] = 0.0
-                    continue
-                g00, g01, g02, g10, g11, g12, g20, g21, g22 = _gradient_at(
-                    vel, i, j, k, rdx, rdy, rdz, qdx, qdy, qdz
-                )
-                ss = _strain_squared(g00, g01, g02, g10, g11, g12, g20, g21, g22)
-                out[i, j, k] = coef * math.sqrt(2.0 * ss)
+#: The one-process kernels (one ghost layer).
+velocity_gradient_kernel = velocity_gradient_kernel_for(1)
+wale_kernel = wale_kernel_for(1)
+smagorinsky_kernel = smagorinsky_kernel_for(1)
 
 
 # ------------------------------------------------------------------------ numpy reference twins

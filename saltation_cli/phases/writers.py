@@ -49,7 +49,7 @@ class DiagnosticsWriter(Scheduled):
     def __init__(self, schedule: Schedule, big_t, t0, model: FluidModel, run, phase: int):
         super().__init__(schedule, big_t, t0)
         self.model, self.run, self.phase = model, run, phase
-        self.work = np.empty(model.grid.cells)
+        self.work = model.solver.domain.new_field()
         self.last_divergence: float | None = None
 
     def write(self, step: int, t: float, dt: float) -> None:

@@ -32,13 +32,6 @@ def _halo(faces, g):
     return grid, dom
 
 
-class _WidthOne(Halo):
-    """The halo at ghost width 1 (below a Domain's minimum), to compare with kernels/halo."""
-
-    def __init__(self, grid):
-        self.faces, self.g = grid.faces, 1
-
-
 @pytest.mark.parametrize("faces", FACES)
 def test_width_one_is_the_kernels_halo(faces):
     grid = StaggeredGrid(CELLS, LENGTHS, faces)
@@ -48,7 +41,7 @@ def test_width_one_is_the_kernels_halo(faces):
     ref_vel, ref_p = vel.copy(), p.copy()
     fill_velocity_halo(ref_vel, faces)
     fill_scalar_halo(ref_p, faces, NEUMANN_SIGNS)
-    halo = _WidthOne(grid)
+    halo = Halo(Domain(grid, ghosts=1))
     halo.fill_velocity(vel)
     halo.fill_scalar(p, NEUMANN_SIGNS)
     np.testing.assert_array_equal(vel, ref_vel)
@@ -128,7 +121,7 @@ def test_domain_extents_and_coordinates():
     np.testing.assert_allclose(dom.faces_at(0)[2], 0.0)  # the low boundary face g - 1
     assert dom.interior_of(dom.new_velocity()).shape == (3, *CELLS)
     with pytest.raises(ValueError, match="ghosts"):
-        Domain(grid, ghosts=1)
+        Domain(grid, ghosts=0)
     with pytest.raises(ValueError, match="outside"):
         Domain(grid, offset=(4, 0, 0), local_cells=(3, 5, 4))
 

@@ -39,8 +39,9 @@ def test_perturbed_channel_is_divergence_free_with_the_bulk_velocity():
     grid = StaggeredGrid((16, 16, 8), (2.0, 1.0, 1.0), CLOSED)
     solver = FluidSolver(grid, 1e-3)
     vel = initial.perturbed_channel(solver, 1.5, 0.1, np.random.default_rng(0))
-    div = np.zeros(grid.cells)
-    divergence_f2c(vel, solver.inv_h, 1.0, solver.wrap, div)
+    solver.halo.fill_velocity(vel)
+    div = np.zeros(grid.shape)
+    divergence_f2c(vel, solver.inv_h, 1.0, 1, div)
     assert np.abs(div).max() * min(grid.spacing) / np.abs(vel).max() < 1e-12
     assert bulk_velocity(grid, vel) == pytest.approx(1.5, rel=0.02)
     fluct = vel[1, 1:-1, 1:-1, 1:-1]

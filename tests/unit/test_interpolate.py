@@ -51,9 +51,11 @@ def unknowns(grid, vel, c):
 
 
 def divergence(grid, vel):
-    out = np.empty(grid.cells)
-    divergence_f2c(vel, 1.0 / np.asarray(grid.spacing), 1.0, grid.wrap(), out)
-    return out
+    vel = vel.copy()
+    fill_velocity_halo(vel, grid.faces)  # the periodic images of the first cells' low faces
+    out = np.zeros(grid.shape)
+    divergence_f2c(vel, 1.0 / np.asarray(grid.spacing), 1.0, 1, out)
+    return out[1:-1, 1:-1, 1:-1]
 
 
 def relative_divergence(grid, vel):

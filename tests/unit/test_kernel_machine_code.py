@@ -21,6 +21,7 @@ import numba
 import numpy as np
 import pytest
 
+from saltation_cli.domain import Domain
 from saltation_cli.fluid.les import get_closure
 from saltation_cli.fluid.navier_stokes import FluidSolver
 from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC, StaggeredGrid
@@ -31,38 +32,53 @@ from saltation_cli.state import FlowState
 GATHER = re.compile(r"\bv(p?gather|p?scatter)\w*")
 
 
+#: The ghost widths checked: the one-process grid's and the immersed boundaries'.
+WIDTHS = (1, 2)
+
+
 def _run_the_solver() -> None:
-    """One AB2, one RK3 and one LES step of a small open channel: every kernel compiled."""
+    """One AB2, one RK3 and one LES step of a small open channel on each ghost width:
+    every kernel compiled."""
     faces = (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC)
     grid = StaggeredGrid((8, 6, 8), (1.0, 0.5, 1.0), faces)
-    for scheme, closure in (("ab2", None), ("rk3", None), ("ab2", "wale"), ("ab2", "smagorinsky")):
-        solver = FluidSolver(
-            grid,
-            1e-3,
-            body_force=(1.0, 0.0, 0.0),
-            scheme=scheme,
-            closure=get_closure(closure) if closure else None,
-            u_tau=0.05,
-        )
-        state = FlowState.zeros(grid)
-        state.vel[:] = np.random.default_rng(0).standard_normal(state.vel.shape) * 0.01
-        solver.project(state.vel, 1.0)
-        solver.step(state, 1e-3)
-        solver.stable_dt(state.vel, 0.5, 0.5)
+    for g in WIDTHS:
+        for scheme, closure in (
+            ("ab2", None),
+            ("rk3", None),
+            ("ab2", "wale"),
+            ("ab2", "smagorinsky"),
+        ):
+            solver = FluidSolver(
+                Domain(grid, ghosts=g),
+                1e-3,
+                body_force=(1.0, 0.0, 0.0),
+                scheme=scheme,
+                closure=get_closure(closure) if closure else None,
+                u_tau=0.05,
+            )
+            state = FlowState.zeros(solver.domain)
+            state.vel[:] = np.random.default_rng(0).standard_normal(state.vel.shape) * 0.01
+            solver.project(state.vel, 1.0)
+            solver.step(state, 1e-3)
+            solver.stable_dt(state.vel, 0.5, 0.5)
 
 
-STRUCTURED = {
-    **{f"momentum_rhs[{c}]": k for c, k in enumerate(op._RHS)},
-    **{f"momentum_rhs_les[{c}]": k for c, k in enumerate(op._RHS_LES)},
-    "divergence_f2c": op.divergence_f2c,
-    "subtract_gradient_c2f": op.subtract_gradient_c2f,
-    "axpy_update": op.axpy_update,
-    "combine_pressure": op.combine_pressure,
-    "centre_cfl_rate": op.centre_cfl_rate,
-    "wale_kernel": sgs.wale_kernel,
-    "smagorinsky_kernel": sgs.smagorinsky_kernel,
-    "unit_tridiagonal_solve": tridiagonal.unit_tridiagonal_solve,
-}
+def _structured() -> dict:
+    """Every structured kernel by name and ghost width, from the factories' registries."""
+    out = {}
+    for g in WIDTHS:
+        for name, factory in op.STRUCTURED_FACTORIES.items():
+            if name.startswith("momentum_rhs"):
+                out.update({f"{name}[{c}, g={g}]": factory(c, g) for c in range(3)})
+            else:
+                out[f"{name}[g={g}]"] = factory(g)
+        out[f"wale_kernel[g={g}]"] = sgs.wale_kernel_for(g)
+        out[f"smagorinsky_kernel[g={g}]"] = sgs.smagorinsky_kernel_for(g)
+    out["unit_tridiagonal_solve"] = tridiagonal.unit_tridiagonal_solve
+    return out
+
+
+STRUCTURED = _structured()
 
 
 def machine_code_gathers(kernel) -> dict[str, int]:

@@ -73,16 +73,15 @@ def test_les_rhs_matches_twin(kind):
 @pytest.mark.parametrize("kind", GRIDS)
 def test_divergence_and_gradient_match_twins(kind):
     grid, vel = make(kind)
-    div = np.zeros(grid.cells)
-    op.divergence_f2c(vel, inv_h(grid), 2.0, grid.wrap(), div)
-    close(div, 2.0 * ref.divergence_reference(vel, grid.spacing))
+    div = np.zeros(grid.shape)
+    op.divergence_f2c(vel, inv_h(grid), 2.0, 1, div)
+    assert not div[0].any() and not div[-1].any()  # ghosts not written
+    close(div[1:-1, 1:-1, 1:-1], 2.0 * ref.divergence_reference(vel, grid.spacing))
     phi = np.random.default_rng(3).standard_normal(grid.shape)
     fill_scalar_halo(phi, grid.faces, (1.0, 1.0, 1.0))
     before = vel.copy()
     rng = grid.ranges()
-    op.subtract_gradient_c2f(
-        vel, np.ascontiguousarray(phi[1:-1, 1:-1, 1:-1]), 0.5, inv_h(grid), rng
-    )
+    op.subtract_gradient_c2f(vel, phi, 0.5, inv_h(grid), rng)
     grad = ref.gradient_reference(phi, grid.spacing)
     for c in range(3):
         m = interior_mask(grid, c)

@@ -29,8 +29,8 @@ def random_state(grid: StaggeredGrid, seed: int = 0) -> FlowState:
 
 
 def max_div_ratio(grid: StaggeredGrid, vel: np.ndarray) -> float:
-    div = np.zeros(grid.cells)
-    divergence_f2c(vel, 1.0 / np.asarray(grid.spacing), 1.0, grid.wrap(), div)
+    div = np.zeros(grid.shape)
+    divergence_f2c(vel, 1.0 / np.asarray(grid.spacing), 1.0, 1, div)
     return float(np.abs(div).max() * min(grid.spacing) / np.abs(vel).max())
 
 
