@@ -186,3 +186,27 @@ class Domain:
     def interior_of(self, field):
         """The interior view of a stored field (3-D, or (3, ...) for a velocity)."""
         return field[(..., *self.interior)]
+
+    # -- the one-ghost layout of the grid --------------------------------------------------
+    # One-off work (initial fields, the LES-to-DNS refinement, velocity files) is done in
+    # the layout of StaggeredGrid (one ghost layer) and moved in and out here; the per-step
+    # kernels work on the domain's own layout.
+    def adopt(self, field):
+        """A field of the one-ghost layout (shape n + 2, or (3, ...)) in this domain's:
+        the interior copied, ghosts zero (fill them with the halo). With one ghost layer
+        ``field`` itself."""
+        if self.ghosts == 1:
+            return field
+        out = self.xp.zeros((*field.shape[:-3], *self.shape), dtype=field.dtype)
+        out[(..., *self.interior)] = field[..., 1:-1, 1:-1, 1:-1]
+        return out
+
+    def one_ghost(self, field):
+        """The inverse of :meth:`adopt`: this domain's field in the one-ghost layout (the
+        interior copied, ghosts zero). With one ghost layer ``field`` itself."""
+        if self.ghosts == 1:
+            return field
+        shape = tuple(n + 2 for n in self.local_cells)
+        out = self.xp.zeros((*field.shape[:-3], *shape), dtype=field.dtype)
+        out[..., 1:-1, 1:-1, 1:-1] = field[(..., *self.interior)]
+        return out

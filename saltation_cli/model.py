@@ -11,6 +11,7 @@ from saltation_cli.bed.build import build_bed
 from saltation_cli.config.particles import InlineSource
 from saltation_cli.config.resolve import ResolvedCase
 from saltation_cli.config.scales import velocity_scale
+from saltation_cli.domain import Domain
 from saltation_cli.fluid import initial
 from saltation_cli.fluid.les import CLOSURES, get_closure
 from saltation_cli.fluid.navier_stokes import FluidSolver
@@ -21,9 +22,16 @@ from saltation_cli.particles.material import ContactMaterial
 from saltation_cli.state import FlowState, ParticleState
 
 
+def ghost_width(rc: ResolvedCase) -> int:
+    """The ghost layers of a run's fields: one, what the flow solver's kernels need; the
+    immersed boundaries still wrap periodic indices themselves (until they read ghosts,
+    which takes ``domain.IBM_GHOSTS``)."""
+    return 1
+
+
 @dataclass
 class FluidModel:
-    """What a single-phase run advances: grid, solver and state."""
+    """What a single-phase run advances: grid, solver and state (on ``solver.domain``)."""
 
     grid: StaggeredGrid
     solver: FluidSolver
@@ -58,7 +66,7 @@ class FluidModel:
                 else CLOSURES[str(case.les.closure)]
             )
         solver = FluidSolver(
-            grid,
+            Domain(grid, ghosts=ghost_width(rc)),
             case.fluid.kinematic_viscosity,
             body_force=case.forcing.body_force or (0.0, 0.0, 0.0),
             bulk_velocity=case.forcing.bulk_velocity,
@@ -68,7 +76,7 @@ class FluidModel:
             scheme=str(case.numerics.scheme),
             workers=workers,
         )
-        state = FlowState.zeros(grid)
+        state = FlowState.zeros(solver.domain)
         state.vel[...] = initial_velocity(rc, solver)
         return cls(grid, solver, state)
 
@@ -84,10 +92,12 @@ def initial_velocity(rc: ResolvedCase, solver: FluidSolver) -> np.ndarray:
     if kind == "auto":
         kind = "channel" if (channel and driven) else "rest"
     if kind == "rest":
-        return grid.new_velocity()
+        return solver.domain.new_velocity()
     if kind == "file":
         path = rc.base_dir / init.path
-        return initial.read_velocity_file(path, grid)
+        vel = solver.domain.adopt(initial.read_velocity_file(path, grid))
+        solver.halo.fill_velocity(vel)
+        return vel
     if not channel:
         raise ValueError(f"initial kind '{kind}' needs a channel (periodic x, no-slip y = 0)")
     nu = case.fluid.kinematic_viscosity
@@ -171,6 +181,8 @@ class ParticleFluidModel(FluidModel):
         every sphere fixed until :meth:`release`. ``layout``: see :meth:`release`.
         """
         fluid = FluidModel.from_case(rc, cells=cells, les=les, workers=workers)
+        if fluid.solver.domain.ghosts != 1:  # pragma: no cover - a guard for the move
+            raise NotImplementedError("the immersed boundaries work on one ghost layer so far")
         if particles is None:
             spheres, fixed = build_bed(rc)
             particles = particle_state(rc, spheres.position, spheres.diameter, fixed)

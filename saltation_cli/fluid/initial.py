@@ -18,7 +18,6 @@ import numpy as np
 
 from saltation_cli.fluid.navier_stokes import FluidSolver
 from saltation_cli.grid import FREE_SLIP, NO_SLIP, StaggeredGrid
-from saltation_cli.kernels.halo import fill_velocity_halo
 
 KAPPA, LOG_B = 0.41, 5.2
 
@@ -77,13 +76,17 @@ def perturbed_channel(
     solver: FluidSolver, bulk: float, amplitude: float, rng: np.random.Generator
 ) -> np.ndarray:
     """A channel parabola with bulk ``bulk`` plus divergence-free perturbations of rms
-    ``amplitude * bulk``, as a velocity array with ghosts."""
+    ``amplitude * bulk``, as a velocity array of the solver's domain, ghosts filled.
+
+    The noise is drawn on the grid's one-ghost layout, so the field is the same whatever
+    the domain's ghost width."""
     grid = solver.grid
     vel = smooth_noise(grid, rng) * (amplitude * bulk) if amplitude > 0 else grid.new_velocity()
     vel[0] += parabola(grid, bulk)[None, :, None]
-    fill_velocity_halo(vel, grid.faces)  # zero wall-normal velocity on the walls
+    vel = solver.domain.adopt(vel)
+    solver.halo.fill_velocity(vel)  # zero wall-normal velocity on the walls
     solver.project(vel, 1.0)
-    fill_velocity_halo(vel, grid.faces)
+    solver.halo.fill_velocity(vel)
     return vel
 
 

@@ -303,7 +303,8 @@ def refine_velocity(
     Returns
     -------
     (3, nx+2, ny+2, nz+2) fine velocity, discretely divergence-free (to round-off) at every
-    interior cell, wall-normal faces on walls exactly 0, ghosts filled.
+    interior cell, wall-normal faces on walls exactly 0, ghosts filled; in the layout of the
+    solver's domain (its ghost width; the interpolation itself is done on one ghost layer).
 
     Notes
     -----
@@ -316,8 +317,7 @@ def refine_velocity(
     :math:`u \leftarrow u - \nabla\phi` with :math:`\nabla^2\phi = \nabla\cdot u`, by the
     fine solver's ``project(vel, 1.0)`` (discrete divergence faces-to-centres, direct
     Poisson solve with homogeneous Neumann conditions on walls, gradient centres-to-faces),
-    and the fine ghosts are filled with
-    :func:`~saltation_cli.kernels.halo.fill_velocity_halo`.
+    and the fine ghosts are filled by the solver's halo.
 
     ``method``: ``"cubic"`` (default, :func:`tricubic_velocity`) or ``"linear"``
     (:func:`interpolate_velocity`). Linear interpolation damps modes that are
@@ -335,6 +335,7 @@ def refine_velocity(
         fine = interpolate_velocity(coarse_grid, coarse_vel, fine_grid)
     else:
         raise ValueError(f"unknown interpolation method {method!r}: 'cubic' or 'linear'")
+    fine = solver.domain.adopt(fine)
     solver.project(fine, 1.0)
-    fill_velocity_halo(fine, fine_grid.faces)
+    solver.halo.fill_velocity(fine)
     return fine

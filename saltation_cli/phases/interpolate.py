@@ -23,16 +23,15 @@ def run(engine: Pipeline, i: int, phase, label: str, within: dict | None) -> dic
     fine = engine.build(
         engine.rc.dns_cells, hold=getattr(coarse, "held", True), les=engine.uses_les
     )
-    fine.state.vel[...] = refine_velocity(
-        coarse.grid, coarse.state.vel, fine.grid, solver=fine.solver
-    )
+    coarse_vel = coarse.solver.domain.one_ghost(coarse.state.vel)
+    fine.state.vel[...] = refine_velocity(coarse.grid, coarse_vel, fine.grid, solver=fine.solver)
     fine.state.clock.time = coarse.state.clock.time
     fine.state.clock.step = coarse.state.clock.step
     if isinstance(fine, ParticleFluidModel):
         fine.coupling.start(fine.state.vel)  # the inner integrals of the new field
     engine.model = fine
-    e0 = kinetic_energy(coarse.grid, coarse.state.vel)
-    e1 = kinetic_energy(fine.grid, fine.state.vel)
+    e0 = kinetic_energy(coarse.solver.domain, coarse.state.vel)
+    e1 = kinetic_energy(fine.solver.domain, fine.state.vel)
     engine.run_dir.log(
         f"interpolated {'x'.join(map(str, coarse.grid.cells))} ->"
         f" {'x'.join(map(str, fine.grid.cells))}: kinetic energy {e0:.6g} -> {e1:.6g}"

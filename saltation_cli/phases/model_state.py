@@ -49,6 +49,7 @@ def model_groups(model: FluidModel) -> tuple[dict[str, dict[str, np.ndarray]], d
         groups["flow"]["nu_t"] = solver.eddy_viscosity_field
     meta = {
         "cells": [int(n) for n in model.grid.cells],
+        "ghosts": int(solver.domain.ghosts),
         "les_built": solver.les_built,
         "les_on": solver.nu_t is not None,
         **history_meta,
@@ -62,6 +63,26 @@ def model_groups(model: FluidModel) -> tuple[dict[str, dict[str, np.ndarray]], d
         groups["coupling"] = model.coupling.saved_state()
         meta["held"] = bool(model.held)
     return groups, meta
+
+
+def _in_layout(flow: dict[str, np.ndarray], saved_ghosts: int, domain) -> dict:
+    """The flow arrays of a checkpoint written with ``saved_ghosts`` ghost layers, in the
+    layout of ``domain``: the interior copied (the ghosts are refilled by the halo before
+    any kernel reads them: the velocity's here, the eddy viscosity's at its next
+    evaluation; the pressure's and the history's are never read)."""
+    g = domain.ghosts
+    if saved_ghosts == g:
+        return flow
+    inner = (slice(saved_ghosts, -saved_ghosts),) * 3
+    out = {}
+    for name, arr in flow.items():
+        new = domain.new_velocity() if arr.ndim == 4 else domain.new_field()
+        domain.interior_of(new)[...] = np.asarray(arr)[(..., *inner)]
+        out[name] = new
+    from saltation_cli.halo import Halo
+
+    Halo(domain).fill_velocity(out["vel"])
+    return out
 
 
 def restore_model(
@@ -91,7 +112,7 @@ def restore_model(
         model.coupling.restore_state(groups["coupling"])
     else:
         model = FluidModel.from_case(rc, cells=cells, les=les, workers=workers)
-    flow = groups["flow"]
+    flow = _in_layout(groups["flow"], int(meta.get("ghosts", 1)), model.solver.domain)
     s = model.state
     s.vel[...] = flow["vel"]
     s.p[...] = flow["p"]

@@ -81,7 +81,7 @@ class StatisticsWriter(Scheduled):
 
     def write(self, step: int, t: float, dt: float) -> None:
         m = self.model
-        self.profiles.sample(m.grid, m.state.vel, self.fluid(), m.solver.nu_t)
+        self.profiles.sample(m.solver.domain, m.state.vel, self.fluid(), m.solver.nu_t)
         if self.grains is not None:
             self.grains.sample(m.particles)
 
@@ -169,8 +169,10 @@ class FieldWriter(Scheduled):
 
             solid = solid_fraction(m.grid, m.particles.position, m.particles.radius)
         s = m.state
+        dom = m.solver.domain  # the files hold the interior: written from one ghost layer
+        vel, p = dom.one_ghost(s.vel), dom.one_ghost(s.p)
         write_flow_snapshot(
-            self.run.path / "fields", m.grid, s.vel, s.p, s.clock.time, s.clock.step, solid
+            self.run.path / "fields", m.grid, vel, p, s.clock.time, s.clock.step, solid
         )
 
 

@@ -53,13 +53,16 @@ class PlaneProfiles:
     ) -> None:
         """Add one sample of the velocity (ghosts filled).
 
-        ``fluid_fraction``: (nx, ny, nz) weights 1 - solid fraction (None: 1); ``nu_t``:
-        the eddy viscosity with ghosts (None: no LES stress).
+        ``grid``: the grid, or the domain whose fields ``vel`` and ``nu_t`` are of (its
+        ghost width). ``fluid_fraction``: (nx, ny, nz) weights 1 - solid fraction (None:
+        1); ``nu_t``: the eddy viscosity with ghosts (None: no LES stress).
         """
-        inner = slice(1, -1)
-        u = 0.5 * (vel[0, 1:-1, inner, inner] + vel[0, :-2, inner, inner])
-        v = 0.5 * (vel[1, inner, 1:-1, inner] + vel[1, inner, :-2, inner])
-        w = 0.5 * (vel[2, inner, inner, 1:-1] + vel[2, inner, inner, :-2])
+        g = grid.ghosts
+        inner = slice(g, -g)
+        low = slice(g - 1, -g - 1)  # the low face of each interior cell
+        u = 0.5 * (vel[0, inner, inner, inner] + vel[0, low, inner, inner])
+        v = 0.5 * (vel[1, inner, inner, inner] + vel[1, inner, low, inner])
+        w = 0.5 * (vel[2, inner, inner, inner] + vel[2, inner, inner, low])
         wt = np.ones_like(u) if fluid_fraction is None else np.asarray(fluid_fraction)
         self.plane_cells = u.shape[0] * u.shape[2]
 

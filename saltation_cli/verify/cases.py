@@ -34,7 +34,8 @@ class VerifyCase:
 def _check_laminar(case: VerifyCase, out_dir: Path, threads: int) -> list[VerifyResult]:
     rc, _run_dir, model = run_shipped_case(case.case_file, out_dir, threads)
     grid = model.grid
-    y = grid.centres(1)[1:-1]
+    dom = model.solver.domain
+    y = dom.centres(1)[dom.interior[1]]
     nu = rc.case.fluid.kinematic_viscosity
     height = grid.lengths[1]
     if rc.case.forcing.bulk_velocity is not None:  # closed, constant flow rate
@@ -42,7 +43,7 @@ def _check_laminar(case: VerifyCase, out_dir: Path, threads: int) -> list[Verify
     else:  # open channel under a body force
         f = rc.case.forcing.body_force[0]
         exact = f * y * (2 * height - y) / (2 * nu)
-    u = model.state.vel[0, 1:-1, 1:-1, 1:-1].mean(axis=(0, 2))
+    u = dom.interior_of(model.state.vel[0]).mean(axis=(0, 2))
     err = float(np.abs(u - exact).max() / np.abs(exact).max())
     # second order: the discrete steady profile differs from the parabola by O(dy^2)
     return [

@@ -72,3 +72,130 @@ def test_a_bare_grid_is_the_one_ghost_domain():
     solver = FluidSolver(grid, 1e-3)
     assert solver.domain.ghosts == 1 and solver.domain.grid is grid
     np.testing.assert_array_equal(solver.ranges, grid.ranges())
+
+
+# -- a whole single-phase pipeline on two ghost widths ---------------------------------------
+PIPELINE_CASE = """
+[case]
+name = "ghosts"
+
+[domain]
+lengths = [0.008, 0.004, 0.004]
+
+[grid]
+cells = [16, 8, 8]
+les_coarsening = 2
+
+[fluid]
+density = 1000.0
+kinematic_viscosity = 1.0e-6
+
+[forcing]
+body_force = [0.5, 0.0, 0.0]
+
+[numerics]
+scheme = "ab2"
+cfl = 0.3
+
+[[phases]]
+kind = "les_spinup"
+duration_T = 0.08
+
+[[phases]]
+kind = "interpolate"
+
+[[phases]]
+kind = "dns_develop"
+duration_T = 0.03
+
+[[phases]]
+kind = "statistics"
+duration_T = 0.03
+
+[output]
+diagnostics = { every_steps = 1 }
+checkpoint = { every_steps = 10 }
+fields = { every_steps = 10 }
+statistics = { every_steps = 2 }
+
+[run]
+seed = 3
+"""
+
+
+def _pipeline_run(tmp_path, monkeypatch, ghosts: int, name: str):
+    from typer.testing import CliRunner
+
+    import saltation_cli.model as model_module
+    from saltation_cli.cli import app
+
+    monkeypatch.setattr(model_module, "ghost_width", lambda rc: ghosts)
+    case = tmp_path / "ghosts.toml"
+    case.write_text(PIPELINE_CASE, encoding="utf-8")
+    out = tmp_path / name
+    result = CliRunner().invoke(app, ["run", str(case), "-o", str(out), "--threads", "1"])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def _h5_arrays(path) -> dict:
+    import h5py
+
+    arrays = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda k, v: arrays.__setitem__(k, v[()]) if hasattr(v, "shape") else None)
+    return arrays
+
+
+def test_a_single_phase_pipeline_is_the_same_on_two_ghost_widths(tmp_path, monkeypatch):
+    """LES spin-up, refinement, DNS, statistics, fields and checkpoints with one and with
+    two ghost layers: the same files (checkpoints: the same interiors), and a run
+    continued from a two-ghost checkpoint on one ghost layer ends the same."""
+    from saltation_cli.io.checkpoint import list_checkpoints, read_checkpoint
+
+    one = _pipeline_run(tmp_path, monkeypatch, 1, "one")
+    two = _pipeline_run(tmp_path, monkeypatch, 2, "two")
+    for name in ("diagnostics.csv", "stats/profiles_phase3.csv"):
+        assert (one / name).read_bytes() == (two / name).read_bytes(), name
+    fields_one = sorted((one / "fields").glob("*.h5"))
+    assert fields_one and [p.name for p in fields_one] == [
+        p.name for p in sorted((two / "fields").glob("*.h5"))
+    ]
+    for path in fields_one:
+        a, b = _h5_arrays(path), _h5_arrays(two / "fields" / path.name)
+        assert a.keys() == b.keys()
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=f"{path.name}:{key}")
+    last_one = read_checkpoint(max(list_checkpoints(one / "checkpoints")))
+    last_two = read_checkpoint(max(list_checkpoints(two / "checkpoints")))
+    assert last_one[1]["model"]["ghosts"] == 1 and last_two[1]["model"]["ghosts"] == 2
+    for key in ("vel", "p", "rhs_old"):
+        a, b = last_one[0]["flow"][key], last_two[0]["flow"][key]
+        np.testing.assert_array_equal(
+            a[..., 1:-1, 1:-1, 1:-1], b[..., 2:-2, 2:-2, 2:-2], err_msg=key
+        )
+    # the two-ghost run set back to its first kept checkpoint (in the statistics phase)
+    # and continued on one ghost layer: the checkpoint's arrays change layout
+    import shutil
+
+    import saltation_cli.model as model_module
+    from saltation_cli.config.resolve import load_case
+    from saltation_cli.io.checkpoint import newest_valid
+    from saltation_cli.io.run_directory import RunDirectory
+    from saltation_cli.phases.pipeline import Pipeline
+
+    part = tmp_path / "part"
+    shutil.copytree(two, part)
+    for path in sorted(list_checkpoints(part / "checkpoints"))[1:]:
+        path.unlink()
+    monkeypatch.setattr(model_module, "ghost_width", lambda rc: 1)
+    _, groups, meta, _ = newest_valid(part / "checkpoints")
+    assert (
+        meta["model"]["ghosts"] == 2
+        and meta["model"]["clock"]["step"] < last_two[1]["model"]["clock"]["step"]
+    )
+    model = Pipeline(load_case(part / "case.toml"), RunDirectory.open(part), 1).run((groups, meta))
+    assert model.solver.domain.ghosts == 1
+    np.testing.assert_array_equal(model.state.vel, last_one[0]["flow"]["vel"])
+    for name in ("diagnostics.csv", "stats/profiles_phase3.csv"):
+        assert (part / name).read_bytes() == (one / name).read_bytes(), name
