@@ -98,6 +98,20 @@ class Halo:
                     self._mirror(f, axis, _TANGENTIAL_SIGN[low], _TANGENTIAL_SIGN[high])
 
     # -- reverse ----------------------------------------------------------------------------
+    def zero_periodic(self, field) -> None:
+        """Zero the ghosts of every periodic axis (a 3-D field or a (3, ...) velocity), so
+        that what a kernel then writes there is its contribution alone, for
+        :meth:`accumulate`."""
+        fields = field if field.ndim == 4 else field[None]
+        g = self.g
+        for axis in range(3):
+            if self.faces[2 * axis] != PERIODIC:
+                continue
+            for f in fields:
+                n = f.shape[axis] - 2 * g
+                f[_plane(axis, slice(0, g))] = 0.0
+                f[_plane(axis, slice(g + n, 2 * g + n))] = 0.0
+
     def accumulate(self, field) -> None:
         """Add the ghosts of every periodic axis to the cells they stand for and zero them
         (a 3-D field, or a (3, ...) velocity: each component alike). Wall ghosts are left

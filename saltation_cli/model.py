@@ -11,11 +11,12 @@ from saltation_cli.bed.build import build_bed
 from saltation_cli.config.particles import InlineSource
 from saltation_cli.config.resolve import ResolvedCase
 from saltation_cli.config.scales import velocity_scale
-from saltation_cli.domain import Domain
+from saltation_cli.domain import Domain, ghosts_for_kernel
 from saltation_cli.fluid import initial
 from saltation_cli.fluid.les import CLOSURES, get_closure
 from saltation_cli.fluid.navier_stokes import FluidSolver
 from saltation_cli.grid import StaggeredGrid
+from saltation_cli.kernels.delta import KERNELS, half_width
 from saltation_cli.particles.coupling import ImmersedSpheres
 from saltation_cli.particles.dem import DEM
 from saltation_cli.particles.material import ContactMaterial
@@ -23,10 +24,12 @@ from saltation_cli.state import FlowState, ParticleState
 
 
 def ghost_width(rc: ResolvedCase) -> int:
-    """The ghost layers of a run's fields: one, what the flow solver's kernels need; the
-    immersed boundaries still wrap periodic indices themselves (until they read ghosts,
-    which takes ``domain.IBM_GHOSTS``)."""
-    return 1
+    """The ghost layers of a run's fields: one for the flow solver's kernels; with spheres
+    what the immersed boundaries' delta kernel reaches (two for roma3, three for peskin4:
+    :func:`~saltation_cli.domain.ghosts_for_kernel`)."""
+    if rc.case.particles is None:
+        return 1
+    return ghosts_for_kernel(float(half_width(KERNELS[str(rc.case.ibm.kernel)])))
 
 
 @dataclass
@@ -159,7 +162,7 @@ class ParticleFluidModel(FluidModel):
         """
         self.particles.fixed[...] = self.free_fixed
         self.held = False
-        self.coupling = couple(self.rc, self.grid, self.state, self.particles, layout)
+        self.coupling = couple(self.rc, self.solver.domain, self.state, self.particles, layout)
         self.solver = self.solver.with_immersed(self.coupling)
 
     @classmethod
@@ -181,15 +184,13 @@ class ParticleFluidModel(FluidModel):
         every sphere fixed until :meth:`release`. ``layout``: see :meth:`release`.
         """
         fluid = FluidModel.from_case(rc, cells=cells, les=les, workers=workers)
-        if fluid.solver.domain.ghosts != 1:  # pragma: no cover - a guard for the move
-            raise NotImplementedError("the immersed boundaries work on one ghost layer so far")
         if particles is None:
             spheres, fixed = build_bed(rc)
             particles = particle_state(rc, spheres.position, spheres.diameter, fixed)
         free_fixed = particles.fixed.copy()
         if hold:
             particles.fixed[...] = True
-        coupling = couple(rc, fluid.grid, fluid.state, particles, layout)
+        coupling = couple(rc, fluid.solver.domain, fluid.state, particles, layout)
         return cls(
             fluid.grid,
             fluid.solver.with_immersed(coupling),
@@ -204,7 +205,7 @@ class ParticleFluidModel(FluidModel):
 
 def couple(
     rc: ResolvedCase,
-    grid: StaggeredGrid,
+    grid: Domain,
     state: FlowState,
     particles: ParticleState,
     layout=None,

@@ -119,7 +119,6 @@ def _setup(grid: StaggeredGrid, scheme: str, threads: int):
 def _profile(solver, state, dt: float, repeats: int) -> dict[str, float]:
     """ns per cell of each part of an AB2 step, timed one by one."""
     from saltation_cli.kernels import operators as op
-    from saltation_cli.kernels.halo import fill_velocity_halo
 
     vel, n = state.vel, solver.grid.n_cells
     dom = solver.domain
@@ -129,7 +128,7 @@ def _profile(solver, state, dt: float, repeats: int) -> dict[str, float]:
     rhs, rhs_old = solver.scheme.rhs, solver.scheme.rhs_old
     parts = {
         "right-hand side (halo + kernel)": lambda: solver.rhs(vel, rhs),
-        "  halo fill": lambda: fill_velocity_halo(vel, solver.grid.faces),
+        "  halo fill": lambda: solver.halo.fill_velocity(vel),
         "AB2 update": lambda: op.axpy_update(
             vel, 0.0, 1.5, rhs, -0.5, rhs_old, solver.body_force, solver.ranges
         ),

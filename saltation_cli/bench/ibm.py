@@ -76,8 +76,10 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
     """Time ``steps`` laden and single-phase steps (after two warm-up steps each)."""
     import numba
 
+    from saltation_cli.domain import Domain, ghosts_for_kernel
     from saltation_cli.fluid.navier_stokes import FluidSolver
     from saltation_cli.grid import StaggeredGrid
+    from saltation_cli.kernels.delta import KERNELS, half_width
     from saltation_cli.particles.coupling import ImmersedSpheres
     from saltation_cli.particles.dem import DEM
     from saltation_cli.particles.volume_fraction import solid_fraction
@@ -88,6 +90,8 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
     case = rc.case
     names = case.domain.boundaries.names()
     grid = StaggeredGrid.from_names(CELLS, SUBDOMAIN, names)
+    # both steps on the layout of a particle-laden run (the immersed boundaries' ghosts)
+    dom = Domain(grid, ghosts=ghosts_for_kernel(float(half_width(KERNELS[str(case.ibm.kernel)]))))
     nu = case.fluid.kinematic_viscosity
     u_tau = rc.scales.u_tau
     dt = case.numerics.dt or 1.0e-5
@@ -95,12 +99,13 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
     mat = case.particles.material
 
     def fresh_flow():
-        state = FlowState.zeros(grid)
-        y = grid.centres(1)[1:-1]
+        state = FlowState.zeros(dom)
+        y = dom.centres(1)[dom.interior[1]]
         profile = u_tau * (np.log1p(y * u_tau / nu) / 0.41 + 2.0)
-        state.vel[0, 1:-1, 1:-1, 1:-1] = profile[None, :, None]
+        inner = dom.interior_of(state.vel)
+        inner[0] = profile[None, :, None]
         rng = np.random.default_rng(0)
-        state.vel[:, 1:-1, 1:-1, 1:-1] += 0.1 * u_tau * rng.standard_normal((3, *CELLS))
+        inner += 0.1 * u_tau * rng.standard_normal((3, *CELLS))
         return state
 
     def timed(fn, n):
@@ -112,7 +117,7 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
         return (time.perf_counter() - t0) / n
 
     force = case.forcing.body_force or (0.0, 0.0, 0.0)
-    single = FluidSolver(grid, nu, body_force=force, scheme=scheme, workers=threads)
+    single = FluidSolver(dom, nu, body_force=force, scheme=scheme, workers=threads)
     s_state = fresh_flow()
     t_single = timed(lambda: single.step(s_state, dt), steps)
 
@@ -127,7 +132,7 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
     )
     ibm = case.ibm
     coupling = ImmersedSpheres(
-        grid,
+        dom,
         particles,
         dem,
         rho_f=case.fluid.density,
@@ -138,7 +143,7 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
         skip_buried=ibm.skip_buried_markers,
     )
     laden = FluidSolver(
-        grid, nu, body_force=force, scheme=scheme, workers=threads, immersed=coupling
+        dom, nu, body_force=force, scheme=scheme, workers=threads, immersed=coupling
     )
     l_state = fresh_flow()
     coupling.start(l_state.vel)
@@ -193,7 +198,7 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
 
     def forcing(sweeps):
         return lambda: direct_forcing(
-            vel, grid, coupling.markers, target, dt, sweeps, coupling.kernel_id
+            vel, dom, coupling.markers, target, dt, sweeps, coupling.kernel_id
         )
 
     per_sweep = (timed(forcing(k), steps) - timed(forcing(0), steps)) / k

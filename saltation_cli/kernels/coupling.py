@@ -205,8 +205,12 @@ def _sphere_inner(vel, p, centres, radii, h, periodic, n, dvol, half_diag):
 
 
 @njit(cache=True, parallel=True)
-def inner_integrals(vel, spheres, centres, radii, h, periodic, linear, angular):
+def inner_integrals(vel, ghosts, spheres, centres, radii, h, periodic, linear, angular):
     """linear[q] = sum alpha u dV, angular[q] = sum alpha r x u dV over sphere spheres[q].
+
+    ``vel`` has ``ghosts`` ghost layers; the sums run over the unknowns (a sphere across a
+    periodic seam takes its faces from the other end: the one kernel here that still maps
+    indices onto the unknowns itself, until a particle halo gives it the sphere's images).
 
     ``alpha`` is the solid fraction of each face's control volume (``box_fraction`` of
     ``volume_fraction.py``, the level set of the solid-fraction field), ``r`` the face
@@ -217,12 +221,14 @@ def inner_integrals(vel, spheres, centres, radii, h, periodic, linear, angular):
     are the lower four of face k + 1, so a cut face costs four square roots, not eight
     (the sum runs over the corners in :func:`box_fraction`'s order).
     """
-    n = (vel.shape[1] - 2, vel.shape[2] - 2, vel.shape[3] - 2)
+    g = ghosts
+    n = (vel.shape[1] - 2 * g, vel.shape[2] - 2 * g, vel.shape[3] - 2 * g)
+    one = vel[:, g - 1 :, g - 1 :, g - 1 :]  # unknown i (1..n) at one[c, i]
     dvol = h[0] * h[1] * h[2]
     half_diag = 0.5 * math.sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2])
     for q in prange(spheres.shape[0]):
         lx, ly, lz, ax, ay, az = _sphere_inner(
-            vel, spheres[q], centres, radii, h, periodic, n, dvol, half_diag
+            one, spheres[q], centres, radii, h, periodic, n, dvol, half_diag
         )
         linear[q, 0] = lx
         linear[q, 1] = ly

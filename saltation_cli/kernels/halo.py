@@ -1,4 +1,9 @@
-"""Ghost-layer fill for periodic pairs and walls: the one routine a distributed run replaces.
+"""Ghost-layer fill of the grid's one-ghost layout (``StaggeredGrid``), and the face codes.
+
+The fields a run steps live on a :class:`~saltation_cli.domain.Domain` and are filled by
+:class:`saltation_cli.halo.Halo` (any ghost width; the routine a distributed run
+replaces); these two functions serve the one-off work done on the grid's layout (initial
+and refined fields, field output) and equal ``Halo`` at one ghost layer.
 
 Not a numba kernel on purpose: it touches only the six boundary planes (O(n^2) of the O(n^3)
 work of a step), and numpy slice copies do that at memory speed.
@@ -53,8 +58,7 @@ def fill_velocity_halo(
     0 and n, ghost n+1 = -(face n-1). Wall, tangential components: mirrored ghosts, -interior
     (no-slip: zero at the wall) or +interior (free-slip: zero normal gradient).
     Axes are filled in order x, y, z over the whole extent of the others, so edge and corner
-    ghosts are consistent. ``axes`` limits the fill to some axes (the immersed-boundary
-    sweeps refresh only the wall axes: their kernels wrap periodic indices themselves).
+    ghosts are consistent. ``axes`` limits the fill to some axes.
     """
     for axis in axes:
         low, high = faces[2 * axis], faces[2 * axis + 1]

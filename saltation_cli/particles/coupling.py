@@ -45,9 +45,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from saltation_cli.domain import Domain, ghosts_for_kernel
 from saltation_cli.grid import NO_SLIP, StaggeredGrid
 from saltation_cli.kernels.coupling import inner_integrals
-from saltation_cli.kernels.delta import KERNELS
+from saltation_cli.kernels.delta import KERNELS, half_width
 from saltation_cli.kernels.ibm.stencils import refresh_markers
 from saltation_cli.particles.ibm import (
     MarkerSet,
@@ -64,7 +65,9 @@ class ImmersedSpheres:
 
     Parameters
     ----------
-    grid : the fluid grid (uniform spacing: the markers are laid out for one dx).
+    grid : the fluid's :class:`~saltation_cli.domain.Domain` (uniform spacing: the markers
+        are laid out for one dx; a periodic axis needs the immersed boundaries' ghost
+        layers, ``domain.ghosts_for_kernel``), or a grid (its domain with those layers).
     particles : the spheres; ``fixed`` ones are forced to rest and never move.
     dem : a :class:`~saltation_cli.particles.dem.DEM` for the mobile spheres (None when all
         are fixed).
@@ -97,6 +100,7 @@ class ImmersedSpheres:
             raise ValueError(f"the immersed boundaries need equal cell sides, got {tuple(h)}")
         if kernel not in KERNELS:
             raise ValueError(f"unknown delta kernel {kernel!r}; known: {sorted(KERNELS)}")
+        grid = Domain.of(grid, ghosts=ghosts_for_kernel(float(half_width(KERNELS[kernel]))))
         self.grid = grid
         self.particles = particles
         self.dem = dem
@@ -173,8 +177,8 @@ class ImmersedSpheres:
         st = self._stencils
         refresh_markers(
             p.position, p.velocity, p.omega, ms.owner, ms.offsets, nf, st.inv_h,
-            self.kernel_id, st.periodic, st.lengths, st._shape, ms.positions, self._target,
-            st.idx, st.wts, st.cnt,
+            self.kernel_id, st.periodic, st.lengths, st._shape, st.ghosts, ms.positions,
+            self._target, st.idx, st.wts, st.cnt,
         )  # fmt: skip
         st.update(ms.positions, len(ms))  # the slab sort only
 
@@ -184,6 +188,7 @@ class ImmersedSpheres:
         if len(self.mobile_idx):
             inner_integrals(
                 vel,
+                self._stencils.ghosts,
                 self.mobile_idx,
                 self.particles.position,
                 self.particles.radius,

@@ -19,8 +19,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from saltation_cli.domain import Domain, ghosts_for_kernel
+from saltation_cli.halo import Halo
 from saltation_cli.kernels.coupling import marker_loads
-from saltation_cli.kernels.halo import fill_velocity_halo
+from saltation_cli.kernels.delta import half_width
 from saltation_cli.kernels.ibm.slabs import stencil_slabs
 from saltation_cli.kernels.ibm.stencils import CHUNK, build_stencils, stencil_width
 from saltation_cli.kernels.ibm.transfer import interpolate_slip, spread_stencils
@@ -150,13 +152,23 @@ class MarkerStencils:
 
     Parameters
     ----------
-    grid : :class:`~saltation_cli.grid.StaggeredGrid`; positions : (M, 3) marker positions;
-    kernel_id : delta kernel id (``saltation_cli.kernels.delta.KERNELS``).
+    grid : the :class:`~saltation_cli.domain.Domain` of the velocity (a periodic axis needs
+        :func:`~saltation_cli.domain.ghosts_for_kernel` ghost layers: the stencils reach
+        into them); positions : (M, 3) marker positions; kernel_id : delta kernel id
+        (``saltation_cli.kernels.delta.KERNELS``).
     """
 
-    def __init__(self, grid, positions: np.ndarray, kernel_id: int) -> None:
+    def __init__(self, grid: Domain, positions: np.ndarray, kernel_id: int) -> None:
         self.kernel_id = int(kernel_id)
+        need = ghosts_for_kernel(float(half_width(self.kernel_id)))
+        if any(grid.periodic) and grid.ghosts < need:
+            raise ValueError(
+                f"the immersed boundaries on a periodic axis need {need} ghost layers,"
+                f" the domain has {grid.ghosts}"
+            )
+        self.ghosts = int(grid.ghosts)
         self.grid_shape = tuple(int(n) for n in grid.shape)
+        self._cells_x = int(grid.cells[0])
         self.inv_h = 1.0 / np.asarray(grid.spacing, dtype=float)
         self.periodic = np.asarray(grid.periodic, dtype=np.bool_)
         self.lengths = np.asarray(grid.lengths, dtype=float)
@@ -183,8 +195,11 @@ class MarkerStencils:
             raise ValueError(f"positions shaped {pos.shape}, expected ({len(self)}, 3)")
         args = (pos, self.inv_h, self.kernel_id, self.periodic, self.lengths)
         if first < len(self):
-            build_stencils(*args, self._shape, self.idx, self.wts, self.cnt, int(first))
-        self.nslab = int(stencil_slabs(*args, self._shape[0], self.order, self.start))
+            build_stencils(
+                *args, self._shape, self.ghosts, self.idx, self.wts, self.cnt, int(first)
+            )
+        # the slabs are laid out on the one-ghost layout's n + 2 stored x indices
+        self.nslab = int(stencil_slabs(*args, self._cells_x + 2, self.order, self.start))
 
 
 class ForcingResult(NamedTuple):
@@ -239,21 +254,25 @@ def direct_forcing(
 
     Parameters
     ----------
-    vel : (3, nx+2, ny+2, nz+2) C-contiguous staggered velocity with ghosts (the
+    vel : (3, nx+2g, ny+2g, nz+2g) C-contiguous staggered velocity of ``grid`` (the
         predictor); updated in place, all ghosts refilled on return unless ``full_halo`` is
-        False (then only the wall ghosts are: enough for the projection, which wraps
-        periodic axes itself).
-    grid : :class:`~saltation_cli.grid.StaggeredGrid`.
+        False (then only the wall ghosts are, and the periodic ones are zero: the
+        projection fills them).
+    grid : the :class:`~saltation_cli.domain.Domain` of ``vel``. Each sweep fills the
+        ghosts (the interpolation reads the periodic images), spreads into the velocity
+        with the periodic ghosts zeroed, and adds what landed in them to their owners
+        (:meth:`~saltation_cli.halo.Halo.accumulate`).
     markers : the markers (positions, weights dV_l).
     marker_velocity : (M, 3) the desired velocities V_l (e.g. ``markers.rigid_velocity``).
     dt : the time step (or sub-step) [s] the forcing acts over.
     sweeps : the number K of forcing sweeps (K = 0 only measures the slip), or the cap
         on them with a ``tolerance``.
     kernel_id : delta kernel id (``saltation_cli.kernels.delta.KERNELS``).
-    force_out : None, or an array shaped like ``vel``; the Eulerian force density
-        :math:`\sum_s f_c` [m/s^2] is then ADDED into it (only the unknowns of periodic
-        axes; on wall axes the clipped stencil may write ghost/wall entries, which the halo
-        fill then overrides in ``vel``: keep markers a kernel half-width from walls).
+    force_out : None, or an array shaped like ``vel`` with zero periodic ghosts; the
+        Eulerian force density :math:`\sum_s f_c` [m/s^2] is then ADDED into it (the
+        periodic ghosts accumulated into their owners and left zero; on wall axes the
+        clipped stencil may write ghost/wall entries, which the halo fill then overrides in
+        ``vel``: keep markers a kernel half-width from walls).
     tolerance : stop before a sweep once the max slip is at or below this [m/s] (0: always
         do ``sweeps`` sweeps).
     stencils : the markers' :class:`MarkerStencils` (for these positions, this grid and
@@ -278,6 +297,7 @@ def direct_forcing(
     T. Kempe, J. Fröhlich, An improved immersed boundary method with direct forcing for the
     simulation of particle laden flows, J. Comput. Phys. 231 (2012) 3663-3684.
     """
+    grid = Domain.of(grid)
     if vel.shape != (3, *grid.shape) or (force_out is not None and force_out.shape != vel.shape):
         raise ValueError("vel and force_out must be shaped (3, *grid.shape)")
     if not vel.flags.c_contiguous or (force_out is not None and not force_out.flags.c_contiguous):
@@ -305,10 +325,10 @@ def direct_forcing(
     out = force_out if with_out else np.zeros((3, 1, 1, 1))
     inv_dt = 1.0 / dt
 
-    # the kernels wrap periodic indices themselves: only wall ghosts (and the zero wall
-    # faces the spreading may write into) need refreshing between sweeps
+    halo = Halo(grid)
     walls = tuple(a for a in range(3) if not grid.periodic[a])
-    fill_velocity_halo(vel, grid.faces, walls)
+    periodic = any(grid.periodic)
+    halo.fill_velocity(vel)
     done = 0
     n = 0  # entries of history
     for s in range(sweeps + 1):
@@ -320,14 +340,23 @@ def direct_forcing(
         n = s + 1
         if s == sweeps or history[s] <= tolerance:
             break
+        if periodic:  # the ghosts receive the increments of their owners
+            halo.zero_periodic(vel)
         spread_stencils(
             f_l, dv, dt, st.idx, st.wts, st.cnt, st.inv_h, vel, out, with_out, marker_force,
             st.order, st.start, st.nslab,
         )  # fmt: skip
         done += 1
-        fill_velocity_halo(vel, grid.faces, walls)
+        if periodic:
+            halo.accumulate(vel)
+        if s + 1 < sweeps or measure_last:
+            halo.fill_velocity(vel)  # the next interpolation reads every ghost
+        else:
+            halo.fill_velocity(vel, walls)
+    if with_out and periodic:
+        halo.accumulate(force_out)
     if full_halo:
-        fill_velocity_halo(vel, grid.faces)
+        halo.fill_velocity(vel)
     history = history[:n]
     return ForcingResult(float(history[-1]), history, marker_force, done)
 

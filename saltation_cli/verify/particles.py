@@ -49,7 +49,6 @@ def zick_homsy_drag(rc: ResolvedCase, phi: float, n: int, threads: int = 1) -> d
     f = case.forcing.body_force[0]
     grid = StaggeredGrid.from_names((n, n, n), (length,) * 3, case.domain.boundaries.names())
     radius = 0.5 * length * (6.0 * phi / math.pi) ** (1.0 / 3.0)
-    state = FlowState.zeros(grid)
     spheres = ParticleState.from_arrays(
         [[0.5 * length] * 3], 2.0 * radius, case.particles.material.density, fixed=[True]
     )
@@ -62,7 +61,9 @@ def zick_homsy_drag(rc: ResolvedCase, phi: float, n: int, threads: int = 1) -> d
         sweeps=ibm.forcing_sweeps,
         retraction=ibm.retraction,
     )
-    solver = FluidSolver(grid, nu, body_force=(f, 0.0, 0.0), workers=threads, immersed=coupling)
+    dom = coupling.grid  # the domain with the immersed boundaries' ghost layers
+    state = FlowState.zeros(dom)
+    solver = FluidSolver(dom, nu, body_force=(f, 0.0, 0.0), workers=threads, immersed=coupling)
     coupling.start(state.vel)
     dt = case.numerics.viscous_limit * 0.8 / (2.0 * nu * 3.0 / grid.spacing[0] ** 2)
     wall0, previous, u = time.perf_counter(), 0.0, 0.0
@@ -70,7 +71,7 @@ def zick_homsy_drag(rc: ResolvedCase, phi: float, n: int, threads: int = 1) -> d
         solver.step(state, dt)
         coupling.after_fluid_step(state.vel, dt)
         if step % 250 == 0:
-            u = bulk_velocity(grid, state.vel)
+            u = bulk_velocity(dom, state.vel)
             if abs(u - previous) < 2e-6 * abs(u):
                 break
             previous = u

@@ -1,12 +1,14 @@
 """Iterative direct forcing (particles/ibm.py): slip reduction over the sweeps, momentum
 bookkeeping of the spread force, zero forcing for a sphere moving with the flow, and the
-sign/symmetry of the IBM force and torque on the sphere."""
+sign/symmetry of the IBM force and torque on the sphere. The fields live on domains of
+``G`` ghost layers (enough for every delta kernel: the stencils reach into them)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from saltation_cli.domain import Domain
 from saltation_cli.grid import StaggeredGrid
 from saltation_cli.kernels import delta as dl
 from saltation_cli.kernels.halo import NO_SLIP, PERIODIC
@@ -16,7 +18,8 @@ from saltation_cli.particles.markers import buried_mask
 N = 24
 DX = 1.0 / N
 DT = 1e-3
-GRID = StaggeredGrid((N, N, N), (1.0, 1.0, 1.0), (PERIODIC,) * 6)
+G = 3
+GRID = Domain(StaggeredGrid((N, N, N), (1.0, 1.0, 1.0), (PERIODIC,) * 6), ghosts=G)
 CENTRE = np.array([[0.5, 0.5, 0.5]])  # on an x-face, a y- and z-centre of the u grid
 
 
@@ -69,14 +72,14 @@ def test_spread_momentum_bookkeeping(kid):
     rng = np.random.default_rng(3)
     ms = fixed_sphere(8, centre=np.array([[0.43, 0.61, 0.02]]))  # straddles a periodic edge
     vel = GRID.new_velocity()
-    vel[:, 1:-1, 1:-1, 1:-1] = rng.normal(size=(3, N, N, N))
+    vel[:, G:-G, G:-G, G:-G] = rng.normal(size=(3, N, N, N))
     target = rng.normal(size=(len(ms), 3))
     fo = np.zeros_like(vel)
     res = direct_forcing(vel, GRID, ms, target, DT, 4, kid, fo)
-    total_grid = fo[:, 1:-1, 1:-1, 1:-1].sum(axis=(1, 2, 3)) * GRID.cell_volume
+    total_grid = fo[:, G:-G, G:-G, G:-G].sum(axis=(1, 2, 3)) * GRID.cell_volume
     total_markers = (res.marker_force * ms.weights[:, None]).sum(axis=0)
     np.testing.assert_allclose(total_grid, total_markers, rtol=1e-12)
-    np.testing.assert_allclose(fo[:, 0], 0.0)  # periodic axes: ghosts never written
+    np.testing.assert_allclose(fo[:, :G], 0.0)  # periodic ghosts: accumulated, zero
     force, _ = hydrodynamic_load(res.marker_force, ms, len(CENTRE))
     np.testing.assert_allclose(force[0], -total_markers, rtol=1e-12)
 
@@ -91,7 +94,7 @@ def test_sphere_moving_with_the_flow_is_not_forced():
     assert res.history.max() < 1e-13
     assert np.abs(fo).max() * DT < 1e-13
     np.testing.assert_allclose(
-        vel[:, 1:-1, 1:-1, 1:-1], uniform_flow(u)[:, 1:-1, 1:-1, 1:-1], atol=1e-14
+        vel[:, G:-G, G:-G, G:-G], uniform_flow(u)[:, G:-G, G:-G, G:-G], atol=1e-14
     )
 
 
@@ -199,10 +202,12 @@ def test_slip_tolerance_stops_the_sweeps_early():
 
 def _direct_forcing_by_components(vel, grid, ms, target, dt, sweeps, kid, force_out):
     """The forcing one component at a time with the single-component kernels (the
-    algorithm before the fused kernels): the reference of the fused direct_forcing."""
-    from saltation_cli.kernels.halo import fill_velocity_halo
+    algorithm before the fused kernels): the reference of the fused direct_forcing. The
+    spreading goes into zeroed periodic ghosts, added to their owners after each sweep."""
+    from saltation_cli.halo import Halo
     from saltation_cli.kernels.ibm.reference import interpolate_face, spread_face
 
+    halo = Halo(grid)
     h = np.asarray(grid.spacing, dtype=float)
     per = np.asarray(grid.periodic, dtype=np.bool_)
     lengths = np.asarray(grid.lengths, dtype=float)
@@ -210,7 +215,7 @@ def _direct_forcing_by_components(vel, grid, ms, target, dt, sweeps, kid, force_
     u_l = np.empty((len(ms), 3))
     total = np.zeros((len(ms), 3))
     history = []
-    fill_velocity_halo(vel, grid.faces)
+    halo.fill_velocity(vel)
     for s in range(sweeps + 1):
         for c in range(3):
             interpolate_face(vel[c], c, pos, 1.0 / h, h, kid, per, lengths, u_l[:, c])
@@ -218,12 +223,15 @@ def _direct_forcing_by_components(vel, grid, ms, target, dt, sweeps, kid, force_
         history.append(np.sqrt((slip * slip).sum(axis=1)).max())
         if s == sweeps:
             break
+        halo.zero_periodic(vel)
         for c in range(3):
             f = slip[:, c] / dt
             total[:, c] += f
             spread_face(f, ms.weights, c, pos, 1.0 / h, h, kid, per, lengths, force_out[c])
             spread_face(f * dt, ms.weights, c, pos, 1.0 / h, h, kid, per, lengths, vel[c])
-        fill_velocity_halo(vel, grid.faces)
+        halo.accumulate(vel)
+        halo.fill_velocity(vel)
+    halo.accumulate(force_out)
     return np.array(history), total
 
 
@@ -233,8 +241,11 @@ def test_fused_forcing_equals_the_component_kernels(kid):
     with given stencils; measure_last=False: the same forcing, one history entry fewer."""
     from saltation_cli.particles.ibm import MarkerStencils
 
-    grid = StaggeredGrid(
-        (N, N, N), (1.0, 1.0, 1.0), (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
+    grid = Domain(
+        StaggeredGrid(
+            (N, N, N), (1.0, 1.0, 1.0), (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
+        ),
+        ghosts=G,
     )
     centres = np.array([[0.43, 0.5, 0.02], [0.8, 0.3, 0.6]])  # one across the z seam
     ms = MarkerSet.from_spheres(

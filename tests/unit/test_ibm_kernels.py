@@ -1,5 +1,10 @@
 """IBM pieces: delta moment conditions, interpolation/spreading kernels against their numpy
-twins and the identities they must keep, and the Lagrangian sphere markers."""
+twins and the identities they must keep, and the Lagrangian sphere markers.
+
+The fields have ``G`` ghost layers (enough for every kernel of the registry): on a periodic
+axis the interpolation reads the ghosts (:func:`_images` fills them with the periodic
+images first) and the spreading writes into them (:func:`_fold` adds them to their owners,
+as ``Halo.accumulate`` does in a run)."""
 
 from __future__ import annotations
 
@@ -21,9 +26,45 @@ CELLS = (10, 9, 8)
 LENGTHS = np.array([1.0, 0.9, 1.2])
 H = LENGTHS / np.array(CELLS)
 INV_H = 1.0 / H
-SHAPE = tuple(n + 2 for n in CELLS)
+G = 3  # ghost layers: ghosts_for_kernel of the widest kernel (peskin4)
+SHAPE = tuple(n + 2 * G for n in CELLS)
 ALL_PERIODIC = np.array([True, True, True])
 CHANNEL = np.array([True, False, True])
+
+
+def _owner(n: int) -> np.ndarray:
+    """The stored index each stored index of a periodic axis of n cells is the image of."""
+    return (np.arange(n + 2 * G) - G) % n + G
+
+
+def _images(field, periodic):
+    """A copy of ``field`` (3-D, G ghosts) with the ghosts of its periodic axes filled."""
+    out = np.array(field, dtype=float)
+    for a in range(3):
+        if periodic[a]:
+            out = np.take(out, _owner(out.shape[a] - 2 * G), axis=a)
+    return out
+
+
+def _fold(field, periodic):
+    """A copy of ``field`` with the ghosts of its periodic axes added to their owners and
+    zeroed (the numpy twin of ``Halo.accumulate``)."""
+    out = np.array(field, dtype=float)
+    for a in range(3):
+        if periodic[a]:
+            n = out.shape[a] - 2 * G
+            moved = np.moveaxis(out, a, 0)
+            folded = np.zeros_like(moved)
+            np.add.at(folded, _owner(n), moved)
+            ghosts = np.r_[0:G, G + n : n + 2 * G]
+            folded[ghosts] = 0.0
+            out = np.moveaxis(folded, 0, a)
+    return out
+
+
+def _unknowns(periodic):
+    """The grid inner product's entries: the unknowns on periodic axes, all else."""
+    return tuple(slice(G, -G) if p else slice(None) for p in periodic)
 
 
 # ------------------------------------------------------------------------- delta functions
@@ -74,6 +115,7 @@ def _markers(rng, m, periodic, margin=0.0):
 
 def _interp(field, c, x, kid, periodic):
     out = np.empty(len(x))
+    field = _images(field, periodic)
     reference.interpolate_face(field, c, x, INV_H, H, kid, periodic, LENGTHS, out)
     return out
 
@@ -87,7 +129,7 @@ def _spread(values, weights, c, x, kid, periodic):
 def _position(c, a):
     """Coordinates of the stored indices of component c along axis a."""
     s = 0.0 if a == c else 0.5
-    return (np.arange(SHAPE[a]) - s) * H[a]
+    return (np.arange(SHAPE[a]) - (G - 1) - s) * H[a]
 
 
 @pytest.mark.parametrize("kid", KERNEL_IDS)
@@ -95,7 +137,7 @@ def _position(c, a):
 @pytest.mark.parametrize("periodic", [ALL_PERIODIC, CHANNEL], ids=["periodic", "channel"])
 def test_numba_equals_numpy_twins(kid, c, periodic):
     rng = np.random.default_rng(2 + c)
-    field = rng.standard_normal(SHAPE)
+    field = _images(rng.standard_normal(SHAPE), periodic)
     x = _markers(rng, 40, periodic)
     np.testing.assert_allclose(
         _interp(field, c, x, kid, periodic),
@@ -153,9 +195,11 @@ def test_spreading_conserves_total_force(kid, c):
     rng = np.random.default_rng(11 + c)
     x = _markers(rng, 60, ALL_PERIODIC)
     f, w = rng.standard_normal(len(x)), rng.uniform(0.5, 1.5, len(x)) * H.prod()
-    out = _spread(f, w, c, x, kid, ALL_PERIODIC)
-    interior = out[1:-1, 1:-1, 1:-1]
-    assert np.all(out[0] == 0.0) and np.all(out[:, -1] == 0.0)  # ghosts untouched
+    raw = _spread(f, w, c, x, kid, ALL_PERIODIC)
+    out = _fold(raw, ALL_PERIODIC)
+    assert np.abs(raw[:G]).max() > 0.0  # markers at the seam reached into the ghosts
+    interior = out[G:-G, G:-G, G:-G]
+    assert interior.sum() == pytest.approx(out.sum(), rel=1e-14)  # ghosts folded away
     assert interior.sum() * H.prod() == pytest.approx((f * w).sum(), rel=1e-12, abs=1e-14)
 
 
@@ -169,9 +213,9 @@ def test_interpolation_and_spreading_are_adjoint(kid, c, periodic):
     x = _markers(rng, 50, periodic)
     f, w = rng.standard_normal(len(x)), rng.uniform(0.5, 1.5, len(x)) * H.prod()
     lhs = (_interp(u, c, x, kid, periodic) * f * w).sum()
-    s = _spread(f, w, c, x, kid, periodic)
-    # grid inner product: unknowns 1..n on periodic axes, every stored entry otherwise
-    sl = tuple(slice(1, -1) if p else slice(None) for p in periodic)
+    s = _fold(_spread(f, w, c, x, kid, periodic), periodic)
+    # grid inner product: the unknowns on periodic axes, every stored entry otherwise
+    sl = _unknowns(periodic)
     rhs = (u[sl] * s[sl]).sum() * H.prod()
     assert lhs == pytest.approx(rhs, rel=1e-12, abs=1e-12)
 
@@ -190,9 +234,10 @@ class Box:
 
     def __init__(self, cells, lengths=(2.0, 0.9, 0.8)):
         self.lengths = np.array(lengths, dtype=float)
+        self.cells = tuple(cells)
         self.h = self.lengths / np.array(cells)
         self.inv_h = 1.0 / self.h
-        self.shape = tuple(n + 2 for n in cells)
+        self.shape = tuple(n + 2 * G for n in cells)
 
     def markers(self, rng, m, periodic, clustered=0):
         """Random markers (beyond the box on periodic axes, to wrap), a fifth of them within
@@ -219,6 +264,7 @@ class Box:
 
     def interp(self, field, c, x, kid, periodic):
         out = np.empty(len(x))
+        field = _images(field, periodic)
         reference.interpolate_face(
             field, c, x, self.inv_h, self.h, kid, periodic, self.lengths, out
         )
@@ -252,15 +298,16 @@ def test_slab_layout(kid):
 @pytest.mark.parametrize("c", [0, 1, 2])
 @pytest.mark.parametrize("axes", AXES)
 def test_stencil_stays_within_the_slab_reach(kid, c, axes):
-    """Every x-index a marker touches lies within slab_reach of its base cell (cyclically,
-    in the 0-based unknowns, on a periodic axis): the colouring argument."""
+    """Every x-index a marker touches lies within slab_reach of its base cell (in the
+    0-based unknowns on a periodic axis, continued into the ghosts; in the one-ghost stored
+    indices on a wall axis): the colouring argument."""
     periodic = AXES[axes]
     box = Box((37, 9, 8))
     rng = np.random.default_rng(5 + c)
     x = box.markers(rng, 400, periodic)
     x[:20, 0] = np.arange(-10, 10) * 0.5 * box.h[0]  # exact faces and centres
     reach = slabs.slab_reach(kid)
-    nslab, span = slabs.slab_layout(box.shape[0], bool(periodic[0]), kid)
+    nslab, span = slabs.slab_layout(box.cells[0] + 2, bool(periodic[0]), kid)
     cell_slab = np.arange(span) * nslab // span
     idx, wts = np.empty(6, np.uint64), np.empty(6)
     stag = 0.0 if c == 0 else 0.5
@@ -268,13 +315,16 @@ def test_stencil_stays_within_the_slab_reach(kid, c, axes):
         k = slabs.marker_cell(xp, stag, box.inv_h[0], periodic[0], box.lengths[0], span)
         assert 0 <= k < span
         cnt = stencils._axis_stencil(
-            xp, stag, box.inv_h[0], kid, periodic[0], box.lengths[0], box.shape[0], idx, wts
-        )
+            xp, stag + G - 1, box.inv_h[0], kid, periodic[0], box.lengths[0], box.shape[0],
+            idx, wts,
+        )  # fmt: skip
         touched = idx[:cnt].astype(np.int64)
-        if periodic[0]:  # unrolled around k: 0-based unknown index k + d
-            d = (touched - 1 - k + span // 2) % span - span // 2
+        if periodic[0]:  # 0-based unknown index k + d, ghosts beyond the ends
+            d = touched - G - k
+            d[d > span // 2] -= span  # a base cell taken mod n at the high seam
+            d[d < -(span // 2)] += span
         else:
-            d = touched - k
+            d = touched - (G - 1) - k
         assert np.all(np.abs(d) <= reach), (xp, k, touched)
         cells = np.flatnonzero(cell_slab == cell_slab[k])  # the marker's slab
         assert np.all((k + d >= cells[0] - reach) & (k + d <= cells[-1] + reach))
@@ -305,7 +355,7 @@ def test_parallel_spread_equals_numpy_twin(kid, c, axes, nx):
     markers near the x seam/ends and one crowded slab."""
     periodic = AXES[axes]
     box = Box((nx, 7, 6))
-    assert slabs.slab_layout(box.shape[0], bool(periodic[0]), kid)[0] >= 2  # not serial
+    assert slabs.slab_layout(box.cells[0] + 2, bool(periodic[0]), kid)[0] >= 2  # not serial
     rng = np.random.default_rng(nx + 10 * c + 100 * kid)
     x = box.markers(rng, 60, periodic, clustered=120)
     f, w = rng.standard_normal(len(x)), rng.uniform(0.5, 1.5, len(x)) * box.h.prod()
@@ -350,7 +400,7 @@ def test_parallel_spread_is_adjoint_to_interpolation(kid, c, axes):
     periodic = AXES[axes]
     box = Box((40, 9, 8))
     rng = np.random.default_rng(41 + c)
-    u = rng.standard_normal(box.shape)
+    u = _images(rng.standard_normal(box.shape), periodic)
     x = box.markers(rng, 300, periodic, clustered=200)
     f, w = rng.standard_normal(len(x)), rng.uniform(0.5, 1.5, len(x)) * box.h.prod()
     np.testing.assert_allclose(
@@ -360,8 +410,8 @@ def test_parallel_spread_is_adjoint_to_interpolation(kid, c, axes):
         atol=1e-13,
     )
     lhs = (box.interp(u, c, x, kid, periodic) * f * w).sum()
-    s = box.spread(reference.spread_face, f, w, c, x, kid, periodic)
-    sl = tuple(slice(1, -1) if p else slice(None) for p in periodic)
+    s = _fold(box.spread(reference.spread_face, f, w, c, x, kid, periodic), periodic)
+    sl = _unknowns(periodic)
     rhs = (u[sl] * s[sl]).sum() * box.h.prod()
     assert lhs == pytest.approx(rhs, rel=1e-12, abs=1e-12)
 
@@ -456,10 +506,10 @@ def _stencils(box, x, kid, periodic):
     cnt = np.zeros((m, 6), np.uint8)
     shape = np.array(box.shape, np.int64)
     args = (np.ascontiguousarray(x), box.inv_h, kid, periodic, box.lengths)
-    stencils.build_stencils(*args, shape, idx, wts, cnt, 0)
+    stencils.build_stencils(*args, shape, G, idx, wts, cnt, 0)
     order = np.empty(m, np.int64)
     start = np.zeros(box.shape[0] + 1, np.int64)
-    nslab = slabs.stencil_slabs(*args, box.shape[0], order, start)
+    nslab = slabs.stencil_slabs(*args, box.cells[0] + 2, order, start)
     return idx, wts, cnt, order, start, nslab
 
 
@@ -479,8 +529,8 @@ def test_built_stencils_equal_the_axis_stencils(kid, axes):
         for a in range(3):
             for s in range(2):
                 n = stencils._axis_stencil(
-                    x[p, a], 0.5 * s, box.inv_h[a], kid, periodic[a], box.lengths[a],
-                    box.shape[a], ii, ww,
+                    x[p, a], 0.5 * s + G - 1, box.inv_h[a], kid, periodic[a],
+                    box.lengths[a], box.shape[a], ii, ww,
                 )  # fmt: skip
                 dense = np.zeros(box.shape[a])
                 np.add.at(dense, ii[:n].astype(np.int64), ww[:n])
@@ -504,7 +554,7 @@ def test_fused_kernels_equal_the_numpy_twins(kid, axes, nx):
     idx, wts, cnt, order, start, nslab = _stencils(box, x, kid, periodic)
     assert (nslab >= 2) == (nx >= 12)
     assert sorted(order) == list(range(m))
-    vel = rng.standard_normal((3, *box.shape))
+    vel = np.stack([_images(v, periodic) for v in rng.standard_normal((3, *box.shape))])
     target = rng.standard_normal((m, 3))
     inv_dt = 7.0
     force = np.empty((m, 3))
@@ -552,7 +602,8 @@ def test_fused_kernels_equal_the_numpy_twins(kid, axes, nx):
         force, w, 1.0, idx, wts, cnt, box.inv_h, s, np.zeros((3, 1, 1, 1)), False, total.copy(),
         order, start, nslab,
     )  # fmt: skip
-    sl = (slice(None), *(slice(1, -1) if p else slice(None) for p in periodic))
+    s = np.stack([_fold(sc, periodic) for sc in s])
+    sl = (slice(None), *_unknowns(periodic))
     lhs = (u * force * w[:, None]).sum()
     rhs = (vel[sl] * s[sl]).sum() * box.h.prod()
     assert lhs == pytest.approx(rhs, rel=1e-12, abs=1e-12)
@@ -610,7 +661,7 @@ def test_refresh_markers_equals_positions_targets_and_stencils(kid):
     idx, wts, cnt = np.zeros((m, 6, w), np.uint32), np.zeros((m, 6, w)), np.zeros((m, 6), np.int64)
     stencils.refresh_markers(
         centres, vel_p, om_p, ms.owner, ms.offsets, first, box.inv_h, kid, periodic,
-        box.lengths, np.array(box.shape, np.int64), pos, target, idx, wts, cnt,
+        box.lengths, np.array(box.shape, np.int64), G, pos, target, idx, wts, cnt,
     )  # fmt: skip
     want = _wrap(centres[ms.owner] + ms.offsets, box.lengths, periodic)
     np.testing.assert_allclose(pos[first:], want[first:], rtol=0, atol=1e-15)

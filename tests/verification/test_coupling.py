@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from saltation_cli.config.particles import Material
+from saltation_cli.domain import Domain
 from saltation_cli.fluid.navier_stokes import FluidSolver, bulk_velocity
 from saltation_cli.fluid.timesteppers import TIME_SCHEMES
 from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC, StaggeredGrid
@@ -18,12 +19,13 @@ from saltation_cli.particles.dem import DEM
 from saltation_cli.state import FlowState, ParticleState
 
 RHO_F = 1000.0
+G = 2  # ghost layers of the coupled domains (the 3-point kernel's)
 
 
 def total_momentum(grid, state, particles, coupling):
     """rho_f sum u dV - rho_f J + sum m u_p: the coupling's conserved momentum [kg m/s]."""
     dv = float(np.prod(grid.spacing))
-    fluid = RHO_F * dv * state.vel[:, 1:-1, 1:-1, 1:-1].sum(axis=(1, 2, 3))
+    fluid = RHO_F * dv * grid.interior_of(state.vel).sum(axis=(1, 2, 3))
     inner = coupling.inner_momentum.sum(axis=0)
     mob = ~particles.fixed
     solid = (particles.mass[mob, None] * particles.velocity[mob]).sum(axis=0)
@@ -33,7 +35,7 @@ def total_momentum(grid, state, particles, coupling):
 @pytest.mark.parametrize("scheme", sorted(TIME_SCHEMES))
 def test_free_sphere_conserves_total_momentum(scheme):
     n, length = 20, 1.0e-2
-    grid = StaggeredGrid((n, n, n), (length,) * 3, (PERIODIC,) * 6)
+    grid = Domain(StaggeredGrid((n, n, n), (length,) * 3, (PERIODIC,) * 6), ghosts=G)
     nu = 1.0e-5
     solver = FluidSolver(grid, nu, scheme=scheme)
     state = FlowState.zeros(grid)
@@ -79,7 +81,7 @@ def test_inner_integrals_match_the_reference_twin_and_the_sphere_volume(periodic
     h = np.asarray(grid.spacing)
     spheres = np.array([0, 1], dtype=np.int64)
     lin, ang = np.zeros((2, 3)), np.zeros((2, 3))
-    inner_integrals(vel, spheres, centres, radii, h, np.array(periodic), lin, ang)
+    inner_integrals(vel, 1, spheres, centres, radii, h, np.array(periodic), lin, ang)
     lin_ref, ang_ref = inner_integrals_ref(vel, spheres, centres, radii, h, list(periodic))
     np.testing.assert_allclose(lin, lin_ref, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(ang, ang_ref, rtol=1e-12, atol=1e-12)
@@ -94,6 +96,7 @@ def test_inner_volume_converges_at_second_order():
         lin, ang = np.zeros((1, 3)), np.zeros((1, 3))
         inner_integrals(
             vel,
+            1,
             np.array([0]),
             np.array([[0.513, 0.47, 0.55]]),
             np.array([0.25]),
@@ -112,8 +115,9 @@ def test_inner_volume_converges_at_second_order():
 def test_fixed_bed_force_balance_in_steady_laminar_flow(scheme):
     """Body force on the box = drag on the spheres + shear on the bed wall (steady state)."""
     cells, lengths = (18, 12, 18), (1.5e-3, 1.0e-3, 1.5e-3)
-    grid = StaggeredGrid(
-        cells, lengths, (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC)
+    grid = Domain(
+        StaggeredGrid(cells, lengths, (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC)),
+        ghosts=G,
     )
     nu, f = 1.0e-4, 0.5
     solver = FluidSolver(grid, nu, body_force=(f, 0.0, 0.0), scheme=scheme)
@@ -122,8 +126,8 @@ def test_fixed_bed_force_balance_in_steady_laminar_flow(scheme):
     centres = [[0.4e-3, 0.25e-3, 0.5e-3], [0.9e-3, 0.25e-3, 0.5e-3], [1.2e-3, 0.3e-3, 1.2e-3]]
     particles = ParticleState.from_arrays(centres, d, 2650.0, fixed=[True] * 3)
     # start from the sphere-free half-Poiseuille profile: only the spheres' effect relaxes
-    y = grid.centres(1)[1:-1]
-    state.vel[0, 1:-1, 1:-1, 1:-1] = (f * y * (2 * lengths[1] - y) / (2 * nu))[None, :, None]
+    y = grid.centres(1)[grid.interior[1]]
+    grid.interior_of(state.vel)[0] = (f * y * (2 * lengths[1] - y) / (2 * nu))[None, :, None]
     coupling = ImmersedSpheres(grid, particles, None, rho_f=RHO_F, retraction=0.3)
     solver = solver.with_immersed(coupling)
     coupling.start(state.vel)
@@ -141,7 +145,7 @@ def test_fixed_bed_force_balance_in_steady_laminar_flow(scheme):
     dx, dy, dz = grid.spacing
     body = RHO_F * f * np.prod(lengths)
     drag = particles.hydro_force[:, 0].sum()
-    u_first = state.vel[0, 1:-1, 1, 1:-1]  # the u faces half a cell above the wall
+    u_first = state.vel[0, G:-G, G, G:-G]  # the u faces half a cell above the wall
     wall = RHO_F * nu * (2.0 * u_first / dy).sum() * dx * dz
     assert drag > 0.1 * body  # the spheres carry a real share of the load
     assert abs(body - drag - wall) / body < 0.01
@@ -152,10 +156,13 @@ def test_marker_bookkeeping_keeps_the_stencils_of_moved_markers():
     targets and stencils equal a fresh build; the forcing skips the last measurement."""
     from saltation_cli.particles.ibm import MarkerSet, MarkerStencils, _wrap
 
-    grid = StaggeredGrid(
-        (24, 16, 20),
-        (0.012, 0.008, 0.010),
-        (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC),
+    grid = Domain(
+        StaggeredGrid(
+            (24, 16, 20),
+            (0.012, 0.008, 0.010),
+            (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC),
+        ),
+        ghosts=G,
     )
     pos = np.array([[0.003, 0.0015, 0.004], [0.009, 0.0035, 0.0021], [0.0005, 0.005, 0.0095]])
     particles = ParticleState.from_arrays(

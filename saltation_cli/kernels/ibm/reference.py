@@ -6,8 +6,11 @@ the spreading to rounding) and the tests check it.
 
 Arguments shared by the maps:
 
-- ``field`` is ONE velocity component ``vel[c]``, shape (nx+2, ny+2, nz+2) with ghosts;
-  ``component`` is c, which fixes the staggering (:mod:`~saltation_cli.kernels.ibm.stencils`).
+- ``field`` is ONE velocity component ``vel[c]``, shape (nx+2g, ny+2g, nz+2g) with g
+  ghost layers (g taken from the shape and the box: ``_ghost_shift``); ``component`` is
+  c, which fixes the staggering (:mod:`~saltation_cli.kernels.ibm.stencils`). On a
+  periodic axis the interpolation reads the ghosts (fill them first) and the spreading
+  writes into them (accumulate them after), as in production.
 - ``markers`` (M, 3) absolute positions; ``inv_h``, ``h`` (3,) spacings and inverses;
   ``kernel_id`` from ``delta.KERNELS``; ``periodic`` (3,) bool; ``lengths`` (3,) domain
   lengths (used to wrap markers on periodic axes).
@@ -21,6 +24,8 @@ loop over the markers in their order.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -29,6 +34,18 @@ from saltation_cli.kernels.ibm.slabs import colour_parts, marker_cell, slab_layo
 from saltation_cli.kernels.ibm.stencils import CHUNK, MAXW, _axis_stencil
 
 _SORT_CHUNKS = 64  # runs of markers of the parallel counting sort of spread_face
+
+
+@njit(cache=True, inline="always")
+def _cells(length, inv_h):
+    """The interior cells n of an axis of ``length``."""
+    return math.floor(length * inv_h + 0.5)
+
+
+@njit(cache=True, inline="always")
+def _ghost_shift(n_stored, length, inv_h):
+    """g - 1 for a stored axis of ``n_stored`` = n + 2 g entries over ``length``."""
+    return (n_stored - _cells(length, inv_h)) // 2 - 1
 
 
 @njit(cache=True, error_model="numpy")
@@ -48,6 +65,9 @@ def _interpolate_run(field, component, markers, inv_h, kernel_id, periodic, leng
     px, py, pz = periodic[0], periodic[1], periodic[2]
     lx, ly, lz = lengths[0], lengths[1], lengths[2]
     nsx, nsy, nsz = field.shape
+    sx += _ghost_shift(nsx, lx, hx)
+    sy += _ghost_shift(nsy, ly, hy)
+    sz += _ghost_shift(nsz, lz, hz)
     for p in range(j0, j1):
         nx = _axis_stencil(markers[p, 0], sx, hx, kernel_id, px, lx, nsx, ix, wx)
         ny = _axis_stencil(markers[p, 1], sy, hy, kernel_id, py, ly, nsy, iy, wy)
@@ -92,6 +112,9 @@ def _spread_run(
     px, py, pz = periodic[0], periodic[1], periodic[2]
     lx, ly, lz = lengths[0], lengths[1], lengths[2]
     nsx, nsy, nsz = out.shape
+    sx += _ghost_shift(nsx, lx, hx)
+    sy += _ghost_shift(nsy, ly, hy)
+    sz += _ghost_shift(nsz, lz, hz)
     inv_vol = hx * hy * hz
     ordered = order.shape[0] > 0
     for j in range(j0, j1):
@@ -127,7 +150,8 @@ def spread_face(values, weights, component, markers, inv_h, h, kernel_id, period
     docstring); it equals :func:`spread_face_serial` to rounding.
     """
     nm = markers.shape[0]
-    nslab, span = slab_layout(out.shape[0], periodic[0], kernel_id)
+    # the slabs are laid out on the one-ghost layout's n + 2 stored x indices
+    nslab, span = slab_layout(_cells(lengths[0], inv_h[0]) + 2, periodic[0], kernel_id)
     if nslab < 2:
         spread_face_serial(
             values, weights, component, markers, inv_h, h, kernel_id, periodic, lengths, out
@@ -184,22 +208,20 @@ def spread_face(values, weights, component, markers, inv_h, h, kernel_id, period
 
 
 # ----------------------------------------------------------------------------------------
-# numpy reference twins: full-axis weight vectors, minimum-image distance on periodic axes
+# numpy reference twins: full-axis weight vectors over the stored indices, ghosts included
 
 
 def _axis_weights_ref(x, a, component, h, kernel_id, periodic, lengths, n_stored):
-    """1-D weights over ALL stored indices 0..n_stored-1 along axis a (zeros on ghosts of
-    periodic axes)."""
-    n = n_stored - 2
+    """1-D weights over ALL stored indices 0..n_stored-1 along axis a (g ghost layers:
+    stored index i sits at (i - g + 1 - s) h); on a periodic axis the marker is taken into
+    [0, L) and its weights reach into the ghosts."""
+    n = round(lengths[a] / h[a])
+    shift = (n_stored - n) // 2 - 1
     s = 0.0 if a == component else 0.5
-    i = np.arange(n_stored, dtype=float)
-    r = i - (x / h[a] + s)
     if periodic[a]:
-        r = r - n * np.round(r / n)
-        w = delta1d_np(kernel_id, r)
-        w[0] = 0.0
-        w[-1] = 0.0
-        return w
+        x = x - lengths[a] * np.floor(x / lengths[a])
+    i = np.arange(n_stored, dtype=float)
+    r = i - (x / h[a] + s + shift)
     return delta1d_np(kernel_id, r)
 
 

@@ -4,14 +4,18 @@ Uhlmann (2005): the velocity at a marker X_l is
 ``U_c(X_l) = sum_i u_c[i] delta_h(x_i - X_l) dx dy dz``, the tensor-product delta
 ``delta_h(x) = prod_a phi(x_a / h_a) / h_a`` of :mod:`saltation_cli.kernels.delta`; along
 axis a the stored index i of component c sits at ``(i - s_a) h_a`` with ``s_a = 0`` for
-a == c (faces) and 1/2 otherwise (centres). :func:`_axis_stencil` gives the indices and
-weights along one axis (one square root per axis for the registry kernels, by the closed
-forms of the 3 or 4 weights; the generic ``delta1d`` loop otherwise):
+a == c (faces) and 1/2 otherwise (centres), for one ghost layer; with g ghost layers
+(a :class:`~saltation_cli.domain.Domain`) every stored index is shifted by g - 1.
+:func:`_axis_stencil` gives the indices and weights along one axis (one square root per
+axis for the registry kernels, by the closed forms of the 3 or 4 weights; the generic
+``delta1d`` loop otherwise). No index is wrapped:
 
-- periodic axis: the indices are mapped onto the unknowns 1..n by ``((i - 1) mod n) + 1``
-  (face n is face 0), so ghosts are neither read nor written;
-- wall axis: the stencil is clipped to the stored range 0..n+1 (ghosts included), which
-  keeps interpolation and spreading exact adjoints over all stored entries.
+- periodic axis: the marker's coordinate is taken into [0, L), and its stencil reaches
+  into the ghosts (``domain.ghosts_for_kernel`` layers suffice): the interpolation reads
+  the periodic images the halo filled, the spreading writes into them and
+  :meth:`~saltation_cli.halo.Halo.accumulate` adds them to their owners;
+- wall axis: the stencil is clipped to the stored range (ghosts included), which keeps
+  interpolation and spreading exact adjoints over all stored entries.
 
 A marker's stencil along axis a depends only on its coordinate and the staggering s_a;
 component c uses the face staggering along a == c and the centre one along the others, so
@@ -43,10 +47,11 @@ CHUNK = 256  # markers per task of the parallel loops over markers
 def _axis_stencil(x, stag, inv_h_a, kernel_id, periodic_a, length_a, n_stored, idx, wts):
     """Fill idx/wts with the stored indices and 1-D weights along one axis; return the count.
 
-    ``x`` is the marker coordinate, ``stag`` the staggering s_a (0 or 1/2); zero weights
-    are left out. ``idx`` is unsigned, so that indexing a field with it needs no
-    negative-index wraparound. Scalars only (no array of the geometry): this is the hot
-    path of both maps.
+    ``x`` is the marker coordinate, ``stag`` the staggering s_a (0 or 1/2) plus the ghost
+    shift g - 1; zero weights are left out, and so are points outside the stored range
+    0..n_stored-1 (none on a periodic axis with enough ghosts). ``idx`` is unsigned, so
+    that indexing a field with it needs no negative-index wraparound. Scalars only (no
+    array of the geometry): this is the hot path of both maps.
     """
     if periodic_a:
         x = x - length_a * math.floor(x / length_a)
@@ -83,28 +88,13 @@ def _axis_stencil(x, stag, inv_h_a, kernel_id, periodic_a, length_a, n_stored, i
         for j in range(npt):
             wts[j] = delta1d(kernel_id, lo + j - q)
     cnt = 0
-    if periodic_a:
-        n = n_stored - 2
-        m = lo
-        if m < 1 or m > n:  # the stencil starts across the seam (few markers)
-            m = (m - 1) % n + 1
-        for j in range(npt):
-            w = wts[j]
-            if w != 0.0:
-                idx[cnt] = m
-                wts[cnt] = w
-                cnt += 1
-            m += 1
-            if m > n:
-                m = 1
-    else:
-        for j in range(npt):
-            w = wts[j]
-            i = lo + j
-            if w != 0.0 and i >= 0 and i < n_stored:
-                idx[cnt] = i
-                wts[cnt] = w
-                cnt += 1
+    for j in range(npt):
+        w = wts[j]
+        i = lo + j
+        if w != 0.0 and i >= 0 and i < n_stored:
+            idx[cnt] = i
+            wts[cnt] = w
+            cnt += 1
     return cnt
 
 
@@ -119,18 +109,21 @@ def stencil_width(kernel_id):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _fill_axis(p, a, x, inv_h_a, kernel_id, periodic_a, length_a, n_stored, idx, wts, cnt, ii, ww):
+def _fill_axis(
+    p, a, x, inv_h_a, kernel_id, periodic_a, length_a, n_stored, shift, idx, wts, cnt, ii, ww
+):
     """Rows 2 a (face) and 2 a + 1 (centre) of marker p from its coordinate x along axis a:
-    the indices and weights of :func:`_axis_stencil`; roma3 has an inline path (one wrap
-    for both staggerings, no scratch copies), near a wall or for other kernels the routine
+    the indices and weights of :func:`_axis_stencil` (``shift`` = g - 1 for g ghost
+    layers); roma3 has an inline path (one coordinate wrap for both staggerings, no
+    scratch copies), near the ends of the stored range or for other kernels the routine
     itself is called."""
     width = idx.shape[2]
     if periodic_a:
         x = x - length_a * math.floor(x / length_a)
     for s in range(2):
         row = 2 * a + s
-        q = x * inv_h_a + 0.5 * s
-        # inside, the stencil i0 - 1 .. i0 + 1 needs neither wrap nor clipping
+        q = x * inv_h_a + (0.5 * s + shift)
+        # inside, the stencil i0 - 1 .. i0 + 1 needs no clipping
         fast = kernel_id == KERNEL_ROMA3 and q > 2.0 and q < n_stored - 3.0
         if fast:
             i0 = math.floor(q + 0.5)
@@ -163,8 +156,8 @@ def _fill_axis(p, a, x, inv_h_a, kernel_id, periodic_a, length_a, n_stored, idx,
                     c += 1
         else:
             # x is wrapped already: the wrap in _axis_stencil leaves it unchanged
-            c = min(_axis_stencil(x, 0.5 * s, inv_h_a, kernel_id, periodic_a, length_a,
-                                  n_stored, ii, ww), width)  # fmt: skip
+            c = min(_axis_stencil(x, 0.5 * s + shift, inv_h_a, kernel_id, periodic_a,
+                                  length_a, n_stored, ii, ww), width)  # fmt: skip
             for j in range(c):
                 idx[p, row, j] = ii[j]
                 wts[p, row, j] = ww[j]
@@ -175,31 +168,36 @@ def _fill_axis(p, a, x, inv_h_a, kernel_id, periodic_a, length_a, n_stored, idx,
 
 
 @njit(cache=True, error_model="numpy")
-def build_stencils(markers, inv_h, kernel_id, periodic, lengths, shape, idx, wts, cnt, j0):
+def build_stencils(
+    markers, inv_h, kernel_id, periodic, lengths, shape, ghosts, idx, wts, cnt, j0
+):  # fmt: skip
     """Fill the stencils of the markers j0..M-1 (rows ``2 a + t``, see above).
 
-    ``shape`` (3,) int64: the stored sizes (n + 2) of the velocity components. Serial: it
+    ``shape`` (3,) int64: the stored sizes (n + 2 g) of the velocity components, ``ghosts``
+    their ghost layers g. Serial: it
     runs once per marker set (the moving markers are refreshed by :func:`refresh_markers`),
     and a parallel loop would cost seconds more to compile on a first run."""
     ii = np.empty(MAXW, np.uint64)
     ww = np.empty(MAXW)
+    shift = ghosts - 1
     for p in range(j0, markers.shape[0]):
         for a in range(3):
             _fill_axis(
                 p, a, markers[p, a], inv_h[a], kernel_id, periodic[a], lengths[a],
-                shape[a], idx, wts, cnt, ii, ww,
+                shape[a], shift, idx, wts, cnt, ii, ww,
             )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
 def _refresh_run(
     centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, lengths, shape,
-    positions, target, idx, wts, cnt, p0, p1,
+    ghosts, positions, target, idx, wts, cnt, p0, p1,
 ):  # fmt: skip
     """:func:`refresh_markers` of the markers p0..p1-1 (one thread's share: a function of
     its own, which the parallel loop calls, compiles in a fraction of the time inlined)."""
     ii = np.empty(MAXW, np.uint64)
     ww = np.empty(MAXW)
+    shift = ghosts - 1
     for p in range(p0, p1):
         o = owner[p]
         rx, ry, rz = offsets[p, 0], offsets[p, 1], offsets[p, 2]
@@ -215,15 +213,15 @@ def _refresh_run(
                     x = 0.0
             positions[p, a] = x
             _fill_axis(
-                p, a, x, inv_h[a], kernel_id, periodic[a], lengths[a], shape[a], idx,
-                wts, cnt, ii, ww,
+                p, a, x, inv_h[a], kernel_id, periodic[a], lengths[a], shape[a], shift,
+                idx, wts, cnt, ii, ww,
             )  # fmt: skip
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def refresh_markers(
     centres, velocity, omega, owner, offsets, j0, inv_h, kernel_id, periodic, lengths,
-    shape, positions, target, idx, wts, cnt,
+    shape, ghosts, positions, target, idx, wts, cnt,
 ):  # fmt: skip
     """Markers j0..M-1 of rigid spheres: positions ``x_p + r_l`` (wrapped into [0, L) on
     periodic axes), target velocities ``u_p + omega_p x r_l`` and their stencils."""
@@ -235,5 +233,5 @@ def refresh_markers(
         p1 = np.int64(min(nm, p0 + CHUNK))
         _refresh_run(
             centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, lengths,
-            shape, positions, target, idx, wts, cnt, p0, p1,
+            shape, ghosts, positions, target, idx, wts, cnt, p0, p1,
         )  # fmt: skip
