@@ -51,12 +51,21 @@ class Halo:
         self.domain = domain
         self.faces = domain.grid.faces
         self.g = domain.ghosts
+        # per axis, the periodic copies as (low ghosts, their source, high ghosts, theirs),
+        # index tuples of the last three axes (a field, or every component of a velocity):
+        # built once, as the fills run several times a step
+        g = self.g
+        self._copies = []
+        for axis, n in enumerate(domain.local_cells):
+            planes = (slice(0, g), slice(n, n + g), slice(g + n, 2 * g + n), slice(g, 2 * g))
+            self._copies.append(tuple((Ellipsis, *_plane(axis, s)) for s in planes))
 
     # -- fill -----------------------------------------------------------------------------
     def _periodic(self, f, axis: int) -> None:
-        g, n = self.g, f.shape[axis] - 2 * self.g
-        f[_plane(axis, slice(0, g))] = f[_plane(axis, slice(n, n + g))]
-        f[_plane(axis, slice(g + n, 2 * g + n))] = f[_plane(axis, slice(g, 2 * g))]
+        """The periodic images along ``axis`` of ``f`` (a field, or all components)."""
+        lo, lo_src, hi, hi_src = self._copies[axis]
+        f[lo] = f[lo_src]
+        f[hi] = f[hi_src]
 
     def _mirror(self, f, axis: int, low_sign: float, high_sign: float) -> None:
         g, n = self.g, f.shape[axis] - 2 * self.g
@@ -88,11 +97,12 @@ class Halo:
         """Fill the ghosts of the staggered velocity (3, *shape) along ``axes``."""
         for axis in axes:
             low, high = self.faces[2 * axis], self.faces[2 * axis + 1]
+            if low == PERIODIC:  # the three components alike, in one copy
+                self._periodic(vel, axis)
+                continue
             for c in range(3):
                 f = vel[c]
-                if low == PERIODIC:
-                    self._periodic(f, axis)
-                elif c == axis:
+                if c == axis:
                     self._odd_normal(f, axis)
                 else:
                     self._mirror(f, axis, _TANGENTIAL_SIGN[low], _TANGENTIAL_SIGN[high])
