@@ -112,28 +112,21 @@ class Halo:
         """Zero the ghosts of every periodic axis (a 3-D field or a (3, ...) velocity), so
         that what a kernel then writes there is its contribution alone, for
         :meth:`accumulate`."""
-        fields = field if field.ndim == 4 else field[None]
-        g = self.g
         for axis in range(3):
-            if self.faces[2 * axis] != PERIODIC:
-                continue
-            for f in fields:
-                n = f.shape[axis] - 2 * g
-                f[_plane(axis, slice(0, g))] = 0.0
-                f[_plane(axis, slice(g + n, 2 * g + n))] = 0.0
+            if self.faces[2 * axis] == PERIODIC:
+                lo, _, hi, _ = self._copies[axis]
+                field[lo] = 0.0
+                field[hi] = 0.0
 
     def accumulate(self, field) -> None:
         """Add the ghosts of every periodic axis to the cells they stand for and zero them
         (a 3-D field, or a (3, ...) velocity: each component alike). Wall ghosts are left
         as they are (a stencil clipped at a wall writes there; the next fill overwrites)."""
-        fields = field if field.ndim == 4 else field[None]
-        g = self.g
         for axis in range(3):
             if self.faces[2 * axis] != PERIODIC:
                 continue
-            for f in fields:
-                n = f.shape[axis] - 2 * g
-                f[_plane(axis, slice(n, n + g))] += f[_plane(axis, slice(0, g))]
-                f[_plane(axis, slice(g, 2 * g))] += f[_plane(axis, slice(g + n, 2 * g + n))]
-                f[_plane(axis, slice(0, g))] = 0.0
-                f[_plane(axis, slice(g + n, 2 * g + n))] = 0.0
+            lo, lo_owner, hi, hi_owner = self._copies[axis]
+            field[lo_owner] += field[lo]
+            field[hi_owner] += field[hi]
+            field[lo] = 0.0
+            field[hi] = 0.0

@@ -199,3 +199,56 @@ def test_a_single_phase_pipeline_is_the_same_on_two_ghost_widths(tmp_path, monke
     np.testing.assert_array_equal(model.state.vel, last_one[0]["flow"]["vel"])
     for name in ("diagnostics.csv", "stats/profiles_phase3.csv"):
         assert (part / name).read_bytes() == (one / name).read_bytes(), name
+
+
+def _coupled_run(ghosts: int, steps: int = 6):
+    """A free sphere across the periodic x and z seams and a fixed one in a periodic
+    channel, coupled by the IBM and the DEM: the interior velocity and the spheres."""
+    from saltation_cli.particles.coupling import ImmersedSpheres
+    from saltation_cli.particles.dem import DEM
+    from saltation_cli.particles.material import ContactMaterial
+    from saltation_cli.state import ParticleState
+
+    lengths = (0.012, 0.008, 0.010)
+    grid = StaggeredGrid((24, 16, 20), lengths, OPEN_CHANNEL)
+    dom = Domain(grid, ghosts=ghosts)
+    particles = ParticleState.from_arrays(
+        [[0.0003, 0.004, 0.0098], [0.006, 0.0015, 0.005]],
+        0.002,
+        2500.0,
+        velocity=[[0.02, 0.01, -0.01], [0.0, 0.0, 0.0]],
+        omega=[[3.0, -2.0, 1.0], [0.0, 0.0, 0.0]],
+        fixed=[False, True],
+    )
+    dem = DEM(lengths, grid.faces, ContactMaterial(), impact_speed=0.1)
+    coupling = ImmersedSpheres(dom, particles, dem, rho_f=1000.0)
+    solver = FluidSolver(dom, 1e-5, body_force=(0.5, 0.0, 0.0), immersed=coupling)
+    state = FlowState.zeros(dom)
+    noise = np.random.default_rng(5).standard_normal((3, 24, 16, 20))
+    dom.interior_of(state.vel)[...] = 0.01 * noise
+    solver.project(state.vel, 1.0)
+    solver.halo.fill_velocity(state.vel)
+    coupling.start(state.vel)
+    for _ in range(steps):
+        solver.step(state, 2e-4)
+        coupling.after_fluid_step(state.vel, 2e-4)
+    return dom.interior_of(state.vel).copy(), particles
+
+
+def test_a_particle_laden_flow_is_the_same_on_two_and_three_ghost_layers():
+    """The IBM's stencils reach into the ghosts and the spreading is accumulated from
+    them: with more ghost layers nothing changes, to the last bit."""
+    vel2, p2 = _coupled_run(2)
+    vel3, p3 = _coupled_run(3)
+    assert np.abs(p2.hydro_force[0]).max() > 0.0  # the sphere felt the flow
+    np.testing.assert_array_equal(vel3, vel2)
+    for name in ("position", "velocity", "omega", "hydro_force", "hydro_torque"):
+        np.testing.assert_array_equal(getattr(p3, name), getattr(p2, name), err_msg=name)
+
+
+def test_the_immersed_boundaries_refuse_too_few_ghosts():
+    from saltation_cli.particles.ibm import MarkerStencils
+
+    dom = Domain(StaggeredGrid(CELLS, (1.2, 0.5, 0.9), OPEN_CHANNEL), ghosts=1)
+    with pytest.raises(ValueError, match="ghost layers"):
+        MarkerStencils(dom, np.zeros((4, 3)), 0)

@@ -315,7 +315,7 @@ def test_stencil_stays_within_the_slab_reach(kid, c, axes):
         k = slabs.marker_cell(xp, stag, box.inv_h[0], periodic[0], box.lengths[0], span)
         assert 0 <= k < span
         cnt = stencils._axis_stencil(
-            xp, stag + G - 1, box.inv_h[0], kid, periodic[0], box.lengths[0], box.shape[0],
+            xp, stag, box.inv_h[0], kid, periodic[0], box.lengths[0], box.shape[0], G - 1,
             idx, wts,
         )  # fmt: skip
         touched = idx[:cnt].astype(np.int64)
@@ -338,7 +338,7 @@ def test_axis_weights_equal_the_delta_function(kid):
     q = np.concatenate([rng.uniform(2.0, 18.0, 300), np.arange(4.0, 16.0, 0.5)])
     idx, wts = np.empty(6, np.uint64), np.empty(6)
     for qq in q:
-        cnt = stencils._axis_stencil(qq, 0.0, 1.0, kid, False, 1.0, n + 2, idx, wts)
+        cnt = stencils._axis_stencil(qq, 0.0, 1.0, kid, False, 1.0, n + 2, 0, idx, wts)
         dense = np.zeros(n + 2)
         dense[idx[:cnt].astype(np.int64)] = wts[:cnt]
         expected = np.array([dl.delta1d(kid, i - qq) for i in range(n + 2)])
@@ -529,8 +529,8 @@ def test_built_stencils_equal_the_axis_stencils(kid, axes):
         for a in range(3):
             for s in range(2):
                 n = stencils._axis_stencil(
-                    x[p, a], 0.5 * s + G - 1, box.inv_h[a], kid, periodic[a],
-                    box.lengths[a], box.shape[a], ii, ww,
+                    x[p, a], 0.5 * s, box.inv_h[a], kid, periodic[a], box.lengths[a],
+                    box.shape[a], G - 1, ii, ww,
                 )  # fmt: skip
                 dense = np.zeros(box.shape[a])
                 np.add.at(dense, ii[:n].astype(np.int64), ww[:n])

@@ -65,13 +65,13 @@ def _interpolate_run(field, component, markers, inv_h, kernel_id, periodic, leng
     px, py, pz = periodic[0], periodic[1], periodic[2]
     lx, ly, lz = lengths[0], lengths[1], lengths[2]
     nsx, nsy, nsz = field.shape
-    sx += _ghost_shift(nsx, lx, hx)
-    sy += _ghost_shift(nsy, ly, hy)
-    sz += _ghost_shift(nsz, lz, hz)
+    gx = _ghost_shift(nsx, lx, hx)
+    gy = _ghost_shift(nsy, ly, hy)
+    gz = _ghost_shift(nsz, lz, hz)
     for p in range(j0, j1):
-        nx = _axis_stencil(markers[p, 0], sx, hx, kernel_id, px, lx, nsx, ix, wx)
-        ny = _axis_stencil(markers[p, 1], sy, hy, kernel_id, py, ly, nsy, iy, wy)
-        nz = _axis_stencil(markers[p, 2], sz, hz, kernel_id, pz, lz, nsz, iz, wz)
+        nx = _axis_stencil(markers[p, 0], sx, hx, kernel_id, px, lx, nsx, gx, ix, wx)
+        ny = _axis_stencil(markers[p, 1], sy, hy, kernel_id, py, ly, nsy, gy, iy, wy)
+        nz = _axis_stencil(markers[p, 2], sz, hz, kernel_id, pz, lz, nsz, gz, iz, wz)
         acc = 0.0
         for a in range(nx):
             for b in range(ny):
@@ -112,16 +112,16 @@ def _spread_run(
     px, py, pz = periodic[0], periodic[1], periodic[2]
     lx, ly, lz = lengths[0], lengths[1], lengths[2]
     nsx, nsy, nsz = out.shape
-    sx += _ghost_shift(nsx, lx, hx)
-    sy += _ghost_shift(nsy, ly, hy)
-    sz += _ghost_shift(nsz, lz, hz)
+    gx = _ghost_shift(nsx, lx, hx)
+    gy = _ghost_shift(nsy, ly, hy)
+    gz = _ghost_shift(nsz, lz, hz)
     inv_vol = hx * hy * hz
     ordered = order.shape[0] > 0
     for j in range(j0, j1):
         p = order[j] if ordered else j
-        nx = _axis_stencil(markers[p, 0], sx, hx, kernel_id, px, lx, nsx, ix, wx)
-        ny = _axis_stencil(markers[p, 1], sy, hy, kernel_id, py, ly, nsy, iy, wy)
-        nz = _axis_stencil(markers[p, 2], sz, hz, kernel_id, pz, lz, nsz, iz, wz)
+        nx = _axis_stencil(markers[p, 0], sx, hx, kernel_id, px, lx, nsx, gx, ix, wx)
+        ny = _axis_stencil(markers[p, 1], sy, hy, kernel_id, py, ly, nsy, gy, iy, wy)
+        nz = _axis_stencil(markers[p, 2], sz, hz, kernel_id, pz, lz, nsz, gz, iz, wz)
         f = values[p] * weights[p] * inv_vol
         for a in range(nx):
             for b in range(ny):
@@ -221,7 +221,7 @@ def _axis_weights_ref(x, a, component, h, kernel_id, periodic, lengths, n_stored
     if periodic[a]:
         x = x - lengths[a] * np.floor(x / lengths[a])
     i = np.arange(n_stored, dtype=float)
-    r = i - (x / h[a] + s + shift)
+    r = (i - shift) - (x / h[a] + s)
     return delta1d_np(kernel_id, r)
 
 

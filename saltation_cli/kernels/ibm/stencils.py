@@ -44,18 +44,21 @@ CHUNK = 256  # markers per task of the parallel loops over markers
 
 
 @njit(cache=True, error_model="numpy")
-def _axis_stencil(x, stag, inv_h_a, kernel_id, periodic_a, length_a, n_stored, idx, wts):
+def _axis_stencil(
+    x, stag, inv_h_a, kernel_id, periodic_a, length_a, n_stored, shift, idx, wts
+):  # fmt: skip
     """Fill idx/wts with the stored indices and 1-D weights along one axis; return the count.
 
-    ``x`` is the marker coordinate, ``stag`` the staggering s_a (0 or 1/2) plus the ghost
-    shift g - 1; zero weights are left out, and so are points outside the stored range
-    0..n_stored-1 (none on a periodic axis with enough ghosts). ``idx`` is unsigned, so
-    that indexing a field with it needs no negative-index wraparound. Scalars only (no
-    array of the geometry): this is the hot path of both maps.
+    ``x`` is the marker coordinate, ``stag`` the staggering s_a (0 or 1/2), ``shift`` the
+    ghost shift g - 1 (an integer added to the indices only, so that the weights do not
+    depend on the ghost width); zero weights are left out, and so are points outside the
+    stored range 0..n_stored-1 (none on a periodic axis with enough ghosts). ``idx`` is
+    unsigned, so that indexing a field with it needs no negative-index wraparound. Scalars
+    only (no array of the geometry): this is the hot path of both maps.
     """
     if periodic_a:
         x = x - length_a * math.floor(x / length_a)
-    q = x * inv_h_a + stag  # fractional stored index of the marker
+    q = x * inv_h_a + stag  # fractional index of the marker in the one-ghost layout
     if not (q > -1.0e15 and q < 1.0e15):  # nan/inf: no stencil (nor a loop over one)
         return 0
     if kernel_id == KERNEL_ROMA3:
@@ -88,6 +91,7 @@ def _axis_stencil(x, stag, inv_h_a, kernel_id, periodic_a, length_a, n_stored, i
         for j in range(npt):
             wts[j] = delta1d(kernel_id, lo + j - q)
     cnt = 0
+    lo += shift
     for j in range(npt):
         w = wts[j]
         i = lo + j
@@ -122,9 +126,9 @@ def _fill_axis(
         x = x - length_a * math.floor(x / length_a)
     for s in range(2):
         row = 2 * a + s
-        q = x * inv_h_a + (0.5 * s + shift)
+        q = x * inv_h_a + 0.5 * s  # the one-ghost layout's: weights independent of g
         # inside, the stencil i0 - 1 .. i0 + 1 needs no clipping
-        fast = kernel_id == KERNEL_ROMA3 and q > 2.0 and q < n_stored - 3.0
+        fast = kernel_id == KERNEL_ROMA3 and q + shift > 2.0 and q + shift < n_stored - 3.0
         if fast:
             i0 = math.floor(q + 0.5)
             r = i0 - q
@@ -132,7 +136,7 @@ def _fill_axis(
             w0 = (2.0 + 3.0 * r - root) * (1.0 / 6.0)
             w1 = (1.0 + root) * (1.0 / 3.0)  # >= 1/3
             w2 = (2.0 - 3.0 * r - root) * (1.0 / 6.0)
-            m = i0 - 1
+            m = i0 - 1 + shift
             if w0 != 0.0 and w2 != 0.0:  # the common case: straight stores
                 idx[p, row, 0] = m
                 idx[p, row, 1] = m + 1
@@ -156,8 +160,8 @@ def _fill_axis(
                     c += 1
         else:
             # x is wrapped already: the wrap in _axis_stencil leaves it unchanged
-            c = min(_axis_stencil(x, 0.5 * s + shift, inv_h_a, kernel_id, periodic_a,
-                                  length_a, n_stored, ii, ww), width)  # fmt: skip
+            c = min(_axis_stencil(x, 0.5 * s, inv_h_a, kernel_id, periodic_a, length_a,
+                                  n_stored, shift, ii, ww), width)  # fmt: skip
             for j in range(c):
                 idx[p, row, j] = ii[j]
                 wts[p, row, j] = ww[j]
