@@ -28,7 +28,14 @@ then z).
 from __future__ import annotations
 
 from saltation_cli.domain import Domain
-from saltation_cli.kernels.halo import PERIODIC, WALL_ZERO_SIGNS
+from saltation_cli.kernels.halo import (
+    ACCUMULATE,
+    FILL,
+    PERIODIC,
+    WALL_ZERO_SIGNS,
+    ZERO,
+    periodic_rows,
+)
 
 _TANGENTIAL_SIGN = WALL_ZERO_SIGNS  # no-slip: -interior, free-slip: +interior
 
@@ -61,8 +68,18 @@ class Halo:
             self._copies.append(tuple((Ellipsis, *_plane(axis, s)) for s in planes))
 
     # -- fill -----------------------------------------------------------------------------
+    def _rows(self, f, mode: int) -> bool:
+        """The z axis of a C-contiguous ``f`` by rows (:func:`periodic_rows`; numpy's
+        strided copies of a few entries per row are slow); False if ``f`` is not."""
+        if not f.flags.c_contiguous:
+            return False
+        periodic_rows(f.reshape(-1, f.shape[-1]), self.g, mode)
+        return True
+
     def _periodic(self, f, axis: int) -> None:
         """The periodic images along ``axis`` of ``f`` (a field, or all components)."""
+        if axis == 2 and self._rows(f, FILL):
+            return
         lo, lo_src, hi, hi_src = self._copies[axis]
         f[lo] = f[lo_src]
         f[hi] = f[hi_src]
@@ -114,6 +131,8 @@ class Halo:
         :meth:`accumulate`."""
         for axis in range(3):
             if self.faces[2 * axis] == PERIODIC:
+                if axis == 2 and self._rows(field, ZERO):
+                    continue
                 lo, _, hi, _ = self._copies[axis]
                 field[lo] = 0.0
                 field[hi] = 0.0
@@ -124,6 +143,8 @@ class Halo:
         as they are (a stencil clipped at a wall writes there; the next fill overwrites)."""
         for axis in range(3):
             if self.faces[2 * axis] != PERIODIC:
+                continue
+            if axis == 2 and self._rows(field, ACCUMULATE):
                 continue
             lo, lo_owner, hi, hi_owner = self._copies[axis]
             field[lo_owner] += field[lo]

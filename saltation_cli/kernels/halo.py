@@ -6,12 +6,16 @@ replaces); these two functions serve the one-off work done on the grid's layout 
 and refined fields, field output) and equal ``Halo`` at one ghost layer.
 
 Not a numba kernel on purpose: it touches only the six boundary planes (O(n^2) of the O(n^3)
-work of a step), and numpy slice copies do that at memory speed.
+work of a step), and numpy slice copies do that at memory speed, except along the last
+(z) axis, whose ghosts are a few entries at the end of every row: numpy copies those at a
+tenth of that speed, so :func:`periodic_rows` does them (the Halo's z axis).
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
+
+from numba import njit
 
 if TYPE_CHECKING:
     import numpy as np
@@ -75,3 +79,37 @@ def fill_velocity_halo(
             else:
                 f[_plane(axis, 0)] = _TANGENTIAL_SIGN[low] * f[_plane(axis, 1)]
                 f[_plane(axis, n + 1)] = _TANGENTIAL_SIGN[high] * f[_plane(axis, n)]
+
+
+#: :func:`periodic_rows` modes.
+FILL, ZERO, ACCUMULATE = 0, 1, 2
+
+
+@njit(cache=True)
+def periodic_rows(rows, g, mode):  # pragma: no cover - compiled
+    """The periodic ghosts of the last axis of ``rows`` (R, n + 2 g), row by row.
+
+    FILL: ghost j < g = entry j + n, ghost g + n + j = entry g + j (the images); ZERO: the
+    ghosts set to 0; ACCUMULATE: entry n + j += ghost j, entry g + j += ghost g + n + j,
+    then the ghosts 0 (the adjoint of FILL). The same arithmetic as the numpy slices of
+    :class:`saltation_cli.halo.Halo` on the other axes.
+    """
+    n = rows.shape[1] - 2 * g
+    nr = rows.shape[0]
+    if mode == FILL:
+        for r in range(nr):
+            for j in range(g):
+                rows[r, j] = rows[r, j + n]
+                rows[r, g + n + j] = rows[r, g + j]
+    elif mode == ZERO:
+        for r in range(nr):
+            for j in range(g):
+                rows[r, j] = 0.0
+                rows[r, g + n + j] = 0.0
+    else:
+        for r in range(nr):
+            for j in range(g):
+                rows[r, n + j] += rows[r, j]
+                rows[r, g + j] += rows[r, g + n + j]
+                rows[r, j] = 0.0
+                rows[r, g + n + j] = 0.0

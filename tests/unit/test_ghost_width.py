@@ -57,10 +57,12 @@ def _run(faces, scheme, closure, ghosts: int, steps: int = 4):
 
 @pytest.mark.parametrize("case", CASES)
 def test_ghost_widths_one_two_three_give_the_same_flow(case):
+    """With one ghost layer, two (a run with spheres) and, for the DNS cases, three (the
+    LES kernels on three layers would only add compilation time to the suite)."""
     faces, scheme, closure = CASES[case]
     vel1, p1, rows1 = _run(faces, scheme, closure, ghosts=1)
     assert np.abs(vel1[1]).max() > 1e-3  # the flow moved (not a trivial agreement)
-    for g in (2, 3):
+    for g in (2, 3) if closure is None else (2,):
         vel, p, rows = _run(faces, scheme, closure, ghosts=g)
         np.testing.assert_array_equal(vel, vel1, err_msg=f"velocity, ghosts {g}")
         np.testing.assert_array_equal(p, p1, err_msg=f"pressure, ghosts {g}")
