@@ -214,7 +214,8 @@ def spread_face(values, weights, component, markers, inv_h, h, kernel_id, period
 def _axis_weights_ref(x, a, component, h, kernel_id, periodic, lengths, n_stored):
     """1-D weights over ALL stored indices 0..n_stored-1 along axis a (g ghost layers:
     stored index i sits at (i - g + 1 - s) h); on a periodic axis the marker is taken into
-    [0, L) and its weights reach into the ghosts."""
+    [0, L) and its weights reach into the ghosts; on a wall axis they are clipped to the
+    one-ghost layout's stored indices g - 1 .. g + n."""
     n = round(lengths[a] / h[a])
     shift = (n_stored - n) // 2 - 1
     s = 0.0 if a == component else 0.5
@@ -222,7 +223,11 @@ def _axis_weights_ref(x, a, component, h, kernel_id, periodic, lengths, n_stored
         x = x - lengths[a] * np.floor(x / lengths[a])
     i = np.arange(n_stored, dtype=float)
     r = (i - shift) - (x / h[a] + s)
-    return delta1d_np(kernel_id, r)
+    w = delta1d_np(kernel_id, r)
+    if not periodic[a]:  # clipped to the one-ghost layout's stored range
+        w[:shift] = 0.0
+        w[n_stored - shift :] = 0.0
+    return w
 
 
 def interpolate_face_ref(field, component, markers, h, kernel_id, periodic, lengths):

@@ -14,8 +14,10 @@ axis for the registry kernels, by the closed forms of the 3 or 4 weights; the ge
   into the ghosts (``domain.ghosts_for_kernel`` layers suffice): the interpolation reads
   the periodic images the halo filled, the spreading writes into them and
   :meth:`~saltation_cli.halo.Halo.accumulate` adds them to their owners;
-- wall axis: the stencil is clipped to the stored range (ghosts included), which keeps
-  interpolation and spreading exact adjoints over all stored entries.
+- wall axis: the stencil is clipped to the one-ghost layout's stored range (the first
+  ghost layer included, stored indices g - 1 .. g + n), whatever the ghost width: the
+  same stencils as with one layer, and interpolation and spreading stay exact adjoints
+  over the stored entries.
 
 A marker's stencil along axis a depends only on its coordinate and the staggering s_a;
 component c uses the face staggering along a == c and the centre one along the others, so
@@ -52,7 +54,8 @@ def _axis_stencil(
     ``x`` is the marker coordinate, ``stag`` the staggering s_a (0 or 1/2), ``shift`` the
     ghost shift g - 1 (an integer added to the indices only, so that the weights do not
     depend on the ghost width); zero weights are left out, and so are points outside the
-    stored range 0..n_stored-1 (none on a periodic axis with enough ghosts). ``idx`` is
+    stored range 0..n_stored-1 (none on a periodic axis with enough ghosts) and, on a wall
+    axis, outside the one-ghost layout's (shift .. n_stored-1-shift). ``idx`` is
     unsigned, so that indexing a field with it needs no negative-index wraparound. Scalars
     only (no array of the geometry): this is the hot path of both maps.
     """
@@ -92,10 +95,11 @@ def _axis_stencil(
             wts[j] = delta1d(kernel_id, lo + j - q)
     cnt = 0
     lo += shift
+    first, end = (0, n_stored) if periodic_a else (shift, n_stored - shift)
     for j in range(npt):
         w = wts[j]
         i = lo + j
-        if w != 0.0 and i >= 0 and i < n_stored:
+        if w != 0.0 and i >= first and i < end:
             idx[cnt] = i
             wts[cnt] = w
             cnt += 1
@@ -127,8 +131,9 @@ def _fill_axis(
     for s in range(2):
         row = 2 * a + s
         q = x * inv_h_a + 0.5 * s  # the one-ghost layout's: weights independent of g
-        # inside, the stencil i0 - 1 .. i0 + 1 needs no clipping
-        fast = kernel_id == KERNEL_ROMA3 and q + shift > 2.0 and q + shift < n_stored - 3.0
+        # inside, the stencil i0 - 1 .. i0 + 1 needs no clipping (in the one-ghost layout's
+        # n + 2 stored indices, as before the ghosts: the same stencils)
+        fast = kernel_id == KERNEL_ROMA3 and q > 2.0 and q < n_stored - 2 * shift - 3.0
         if fast:
             i0 = math.floor(q + 0.5)
             r = i0 - q
