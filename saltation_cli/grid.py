@@ -107,13 +107,6 @@ class StaggeredGrid:
         """Unknown ranges of all components, (3, 3, 2) int64: [component, axis, lo/hi]."""
         return np.stack([self.unknown_ranges(c) for c in range(3)])
 
-    def wrap(self) -> np.ndarray:
-        """Per axis, the face index standing for face 0 in kernels: n if periodic, else 0."""
-        return np.array(
-            [n if per else 0 for n, per in zip(self.cells, self.periodic, strict=True)],
-            dtype=np.int64,
-        )
-
     def new_field(self) -> np.ndarray:
         """A zeroed cell-centred field with ghosts."""
         return np.zeros(self.shape)

@@ -11,14 +11,15 @@ from saltation_cli.bed.build import build_bed
 from saltation_cli.config.particles import InlineSource
 from saltation_cli.config.resolve import ResolvedCase
 from saltation_cli.config.scales import velocity_scale
-from saltation_cli.domain import Domain, ghosts_for_kernel
+from saltation_cli.domain import Domain
 from saltation_cli.fluid import initial
 from saltation_cli.fluid.les import CLOSURES, get_closure
 from saltation_cli.fluid.navier_stokes import FluidSolver
 from saltation_cli.grid import StaggeredGrid
-from saltation_cli.kernels.delta import KERNELS, half_width
+from saltation_cli.kernels.delta import KERNELS
 from saltation_cli.particles.coupling import ImmersedSpheres
 from saltation_cli.particles.dem import DEM
+from saltation_cli.particles.ibm import ghost_layers
 from saltation_cli.particles.material import ContactMaterial
 from saltation_cli.state import FlowState, ParticleState
 
@@ -29,7 +30,7 @@ def ghost_width(rc: ResolvedCase) -> int:
     :func:`~saltation_cli.domain.ghosts_for_kernel`)."""
     if rc.case.particles is None:
         return 1
-    return ghosts_for_kernel(float(half_width(KERNELS[str(rc.case.ibm.kernel)])))
+    return ghost_layers(KERNELS[str(rc.case.ibm.kernel)])
 
 
 @dataclass

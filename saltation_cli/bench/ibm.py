@@ -76,12 +76,13 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
     """Time ``steps`` laden and single-phase steps (after two warm-up steps each)."""
     import numba
 
-    from saltation_cli.domain import Domain, ghosts_for_kernel
+    from saltation_cli.domain import Domain
     from saltation_cli.fluid.navier_stokes import FluidSolver
     from saltation_cli.grid import StaggeredGrid
-    from saltation_cli.kernels.delta import KERNELS, half_width
+    from saltation_cli.kernels.delta import KERNELS
     from saltation_cli.particles.coupling import ImmersedSpheres
     from saltation_cli.particles.dem import DEM
+    from saltation_cli.particles.ibm import ghost_layers
     from saltation_cli.particles.volume_fraction import solid_fraction
     from saltation_cli.state import FlowState, ParticleState
 
@@ -91,7 +92,7 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
     names = case.domain.boundaries.names()
     grid = StaggeredGrid.from_names(CELLS, SUBDOMAIN, names)
     # both steps on the layout of a particle-laden run (the immersed boundaries' ghosts)
-    dom = Domain(grid, ghosts=ghosts_for_kernel(float(half_width(KERNELS[str(case.ibm.kernel)]))))
+    dom = Domain(grid, ghosts=ghost_layers(KERNELS[str(case.ibm.kernel)]))
     nu = case.fluid.kinematic_viscosity
     u_tau = rc.scales.u_tau
     dt = case.numerics.dt or 1.0e-5

@@ -45,15 +45,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from saltation_cli.domain import Domain, ghosts_for_kernel
+from saltation_cli.domain import Domain
 from saltation_cli.grid import NO_SLIP, StaggeredGrid
 from saltation_cli.kernels.coupling import inner_integrals
-from saltation_cli.kernels.delta import KERNELS, half_width
+from saltation_cli.kernels.delta import KERNELS
 from saltation_cli.kernels.ibm.stencils import refresh_markers
 from saltation_cli.particles.ibm import (
     MarkerSet,
     MarkerStencils,
     direct_forcing,
+    ghost_layers,
     hydrodynamic_load,
 )
 from saltation_cli.particles.markers import buried_mask
@@ -100,7 +101,7 @@ class ImmersedSpheres:
             raise ValueError(f"the immersed boundaries need equal cell sides, got {tuple(h)}")
         if kernel not in KERNELS:
             raise ValueError(f"unknown delta kernel {kernel!r}; known: {sorted(KERNELS)}")
-        grid = Domain.of(grid, ghosts=ghosts_for_kernel(float(half_width(KERNELS[kernel]))))
+        grid = Domain.of(grid, ghosts=ghost_layers(KERNELS[kernel]))
         self.grid = grid
         self.particles = particles
         self.dem = dem

@@ -29,6 +29,12 @@ from saltation_cli.kernels.ibm.transfer import interpolate_slip, spread_stencils
 from saltation_cli.particles.markers import sphere_markers
 
 
+def ghost_layers(kernel_id: int) -> int:
+    """The ghost layers a velocity needs for the stencils of delta kernel ``kernel_id``
+    (:func:`~saltation_cli.domain.ghosts_for_kernel` of its half-width)."""
+    return ghosts_for_kernel(float(half_width(int(kernel_id))))
+
+
 def _wrap(positions: np.ndarray, lengths, periodic) -> np.ndarray:
     """Wrap positions into [0, L) on the periodic axes (in place; returned)."""
     if lengths is None or periodic is None:
@@ -160,13 +166,14 @@ class MarkerStencils:
 
     def __init__(self, grid: Domain, positions: np.ndarray, kernel_id: int) -> None:
         self.kernel_id = int(kernel_id)
-        need = ghosts_for_kernel(float(half_width(self.kernel_id)))
+        need = ghost_layers(self.kernel_id)
         if any(grid.periodic) and grid.ghosts < need:
             raise ValueError(
                 f"the immersed boundaries on a periodic axis need {need} ghost layers,"
                 f" the domain has {grid.ghosts}"
             )
         self.ghosts = int(grid.ghosts)
+        self.halo = Halo(grid)  # built once: the forcing runs every stage
         self.grid_shape = tuple(int(n) for n in grid.shape)
         self._cells_x = int(grid.cells[0])
         self.inv_h = 1.0 / np.asarray(grid.spacing, dtype=float)
@@ -325,7 +332,7 @@ def direct_forcing(
     out = force_out if with_out else np.zeros((3, 1, 1, 1))
     inv_dt = 1.0 / dt
 
-    halo = Halo(grid)
+    halo = st.halo
     walls = tuple(a for a in range(3) if not grid.periodic[a])
     periodic = any(grid.periodic)
     halo.fill_velocity(vel)
