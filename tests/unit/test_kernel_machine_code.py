@@ -4,8 +4,9 @@ A loop that LLVM cannot prove to read consecutive addresses is vectorised with g
 (``vgatherqpd``) or left scalar; on hosts with slow gathers the first ran the fluid
 right-hand side 15x slower than plain loads. This holds the kernels to the structured form
 (constant offsets, loops from the literal first index) whatever the host's speed: the
-machine code is inspected, not timed. Each kernel is compiled afresh (cached code cannot
-be inspected) for the signatures a small run of the solver gave it.
+machine code is inspected, not timed, for the signatures a small run of the solver gave
+each kernel: the code that run compiled is read directly, and a kernel numba loaded from
+its cache (whose code cannot be inspected) is compiled afresh for it.
 
 Not held here: the IBM interpolation/spreading and the DEM pair loop (indirect by nature),
 and the LES-to-DNS trilinear refinement, which runs once per run and reads its 1-D stencil
@@ -15,6 +16,7 @@ tables per point.
 from __future__ import annotations
 
 import re
+import warnings
 
 import llvmlite.binding
 import numba
@@ -81,14 +83,32 @@ def _structured() -> dict:
 STRUCTURED = _structured()
 
 
+def _asm(kernel, sig) -> str | None:
+    """The machine code of ``kernel`` for ``sig`` as compiled in this process, or None
+    where numba loaded it from its cache (the cached object code has no assembly)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        asm = kernel.inspect_asm(sig)
+    if any("Inspection disabled" in str(w.message) for w in caught):
+        return None
+    return asm
+
+
 def machine_code_gathers(kernel) -> dict[str, int]:
-    """Gather/scatter instructions per compiled signature of a fresh copy of ``kernel``."""
+    """Gather/scatter instructions per compiled signature of ``kernel`` (a fresh copy is
+    compiled only for signatures loaded from numba's cache: a cold run reads the code it
+    compiled anyway, and the check costs no second compilation)."""
     options = {k: v for k, v in kernel.targetoptions.items() if k not in ("cache", "nopython")}
-    fresh = numba.njit(**options)(kernel.py_func)
+    fresh = None
     counts = {}
     for sig in kernel.signatures:
-        fresh.compile(sig)
-        counts[str(sig)] = len(GATHER.findall(fresh.inspect_asm(sig)))
+        asm = _asm(kernel, sig)
+        if asm is None:
+            if fresh is None:
+                fresh = numba.njit(**options)(kernel.py_func)
+            fresh.compile(sig)
+            asm = fresh.inspect_asm(sig)
+        counts[str(sig)] = len(GATHER.findall(asm))
     return counts
 
 
