@@ -34,19 +34,6 @@ def marker_loads(marker_force, weights, offsets, owner, force, torque):
 
 
 @njit(cache=True, inline="always")
-def _unknown(i, n, periodic):
-    """The stored unknown 1..n of (unwrapped) index i, or -1 off a wall axis."""
-    if periodic:  # (i - 1) mod n + 1 without an integer division (i is within a box of n)
-        m = i - 1
-        while m < 0:
-            m += n
-        while m >= n:
-            m -= n
-        return m + 1
-    return i if 1 <= i <= n else -1
-
-
-@njit(cache=True, inline="always")
 def _level_set(p0, p1, p2, p3, p4, p5, p6, p7):
     """sum -phi H(-phi) / sum |phi| over eight corner distances, in this order."""
     neg = 0.0
@@ -59,38 +46,31 @@ def _level_set(p0, p1, p2, p3, p4, p5, p6, p7):
 
 
 @njit(cache=True)
-def _sphere_inner(vel, p, centres, radii, h, periodic, n, dvol, half_diag):
-    """(sum alpha u dV, sum alpha r x u dV) of sphere p, as six floats: the loop body of
-    :func:`inner_integrals`, a function of its own (numba's parallel lowering of it
-    inlined took seconds longer to compile on a first run)."""
-    cx, cy, cz = centres[p, 0], centres[p, 1], centres[p, 2]
-    r = radii[p]
+def _image_inner(vel, cx, cy, cz, r, h, n, dvol, half_diag, acc):
+    """Add sum alpha u dV and sum alpha r x u dV over the unknowns of one image (centre
+    cx, cy, cz) of a sphere of radius r into ``acc[0:3]`` and ``acc[3:6]``: the loop body
+    of :func:`inner_integrals`, a function of its own (numba's parallel lowering of it
+    inlined took seconds longer to compile on a first run). The loops are clipped to the
+    unknowns 1..n of every axis; the periodic images do the rest."""
     # control volumes with centre distance d >= r + half_diag are outside (alpha = 0),
     # those with d <= r - half_diag inside (alpha = 1): distance tests on squares, the
     # level set only in the shell between, and each y-z row only over its k-range
     ro2 = (r + half_diag) * (r + half_diag)
     ri2 = (r - half_diag) * (r - half_diag) if r > half_diag else -1.0
-    lx = ly = lz = 0.0
-    ax = ay = az = 0.0
+    lx, ly, lz, ax, ay, az = acc[0], acc[1], acc[2], acc[3], acc[4], acc[5]
     for c in range(3):
         s0 = 0.0 if c == 0 else 0.5
         s1 = 0.0 if c == 1 else 0.5
         s2 = 0.0 if c == 2 else 0.5
-        lo0 = math.floor((cx - r) / h[0] + s0) - 1
-        hi0 = math.floor((cx + r) / h[0] + s0) + 2
-        lo1 = math.floor((cy - r) / h[1] + s1) - 1
-        hi1 = math.floor((cy + r) / h[1] + s1) + 2
-        lo2 = math.floor((cz - r) / h[2] + s2) - 1
-        hi2 = math.floor((cz + r) / h[2] + s2) + 2
+        lo0 = max(math.floor((cx - r) / h[0] + s0) - 1, 1)
+        hi0 = min(math.floor((cx + r) / h[0] + s0) + 2, n[0])
+        lo1 = max(math.floor((cy - r) / h[1] + s1) - 1, 1)
+        hi1 = min(math.floor((cy + r) / h[1] + s1) + 2, n[1])
+        lo2 = max(math.floor((cz - r) / h[2] + s2) - 1, 1)
+        hi2 = min(math.floor((cz + r) / h[2] + s2) + 2, n[2])
         for i in range(lo0, hi0 + 1):
-            ii = _unknown(i, n[0], periodic[0])
-            if ii < 0:
-                continue
             x = (i - s0) * h[0]
             for j in range(lo1, hi1 + 1):
-                jj = _unknown(j, n[1], periodic[1])
-                if jj < 0:
-                    continue
                 y = (j - s1) * h[1]
                 rho2 = (x - cx) * (x - cx) + (y - cy) * (y - cy)
                 if rho2 >= ro2:  # the row misses the sphere's reach
@@ -115,28 +95,17 @@ def _sphere_inner(vel, p, centres, radii, h, periodic, n, dvol, half_diag):
                     zi = math.sqrt(ri2 - rho2)
                     ka = max(k0, math.floor((cz - zi) / h[2] + s2) + 2)
                     kb = min(k1, math.floor((cz + zi) / h[2] + s2) - 1)
-                    if not periodic[2]:
-                        ka, kb = max(ka, 1), min(kb, n[2])
                     if ka > kb:
                         ka = k1 + 1  # none
                 cached = k0 - 2  # the face whose upper corners are in hi**
-                kk = _unknown(k0, n[2], periodic[2]) - 1  # stepped, not divided
                 k = k0 - 1
                 while k < k1:
                     k += 1
-                    kk += 1
-                    if periodic[2]:
-                        if kk > n[2]:
-                            kk = 1
-                    elif k < 1 or k > n[2]:
-                        continue
-                    else:
-                        kk = k
                     if k == ka:
                         while True:
                             z = (k - s2) * h[2]
                             rz = z - cz
-                            u = 1.0 * vel[c, ii, jj, kk] * dvol
+                            u = 1.0 * vel[c, i, j, k] * dvol
                             if c == 0:
                                 lx += u
                                 ay += rz * u
@@ -152,12 +121,6 @@ def _sphere_inner(vel, p, centres, radii, h, periodic, n, dvol, half_diag):
                             if k == kb:
                                 break
                             k += 1
-                            kk += 1
-                            if periodic[2]:
-                                if kk > n[2]:
-                                    kk = 1
-                            else:
-                                kk = k
                         continue
                     z = (k - s2) * h[2]
                     rz = z - cz
@@ -188,7 +151,7 @@ def _sphere_inner(vel, p, centres, radii, h, periodic, n, dvol, half_diag):
                         )  # fmt: skip
                         if alpha == 0.0:
                             continue
-                    u = alpha * vel[c, ii, jj, kk] * dvol
+                    u = alpha * vel[c, i, j, k] * dvol
                     if c == 0:
                         lx += u
                         ay += rz * u
@@ -201,21 +164,23 @@ def _sphere_inner(vel, p, centres, radii, h, periodic, n, dvol, half_diag):
                         lz += u
                         ax += ry * u
                         ay -= rx * u
-    return lx, ly, lz, ax, ay, az
+    acc[0], acc[1], acc[2], acc[3], acc[4], acc[5] = lx, ly, lz, ax, ay, az
 
 
 @njit(cache=True, parallel=True)
-def inner_integrals(vel, ghosts, spheres, centres, radii, h, periodic, linear, angular):
+def inner_integrals(vel, ghosts, spheres, centres, radii, h, first, offset, linear, angular):
     """linear[q] = sum alpha u dV, angular[q] = sum alpha r x u dV over sphere spheres[q].
 
-    ``vel`` has ``ghosts`` ghost layers; the sums run over the unknowns (a sphere across a
-    periodic seam takes its faces from the other end: the one kernel here that still maps
-    indices onto the unknowns itself, until a particle halo gives it the sphere's images).
+    ``vel`` has ``ghosts`` ghost layers; the sums run over the unknowns of the block, for
+    each of the sphere's images ``offset[first[q]:first[q + 1]]`` (its own centre among
+    them: :func:`~saltation_cli.kernels.images.sphere_copies`, reach
+    r + 2 h; a sphere across a periodic seam takes its faces at the other end through its
+    image there, and no index is wrapped).
 
     ``alpha`` is the solid fraction of each face's control volume (``box_fraction`` of
     ``volume_fraction.py``, the level set of the solid-fraction field), ``r`` the face
-    position minus the centre (not wrapped), ``dV = hx hy hz``. The 0/1 cases are found
-    by squared distances and the rows of the bounding box are cut to the sphere's reach
+    position minus the image's centre, ``dV = hx hy hz``. The 0/1 cases are found by
+    squared distances and the rows of the bounding box are cut to the sphere's reach
     (equal to evaluating every face of the box, to rounding at the 0/1 thresholds). Along
     a row the level set's corner distances are shared: the upper four corners of face k
     are the lower four of face k + 1, so a cut face costs four square roots, not eight
@@ -227,15 +192,19 @@ def inner_integrals(vel, ghosts, spheres, centres, radii, h, periodic, linear, a
     dvol = h[0] * h[1] * h[2]
     half_diag = 0.5 * math.sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2])
     for q in prange(spheres.shape[0]):
-        lx, ly, lz, ax, ay, az = _sphere_inner(
-            one, spheres[q], centres, radii, h, periodic, n, dvol, half_diag
-        )
-        linear[q, 0] = lx
-        linear[q, 1] = ly
-        linear[q, 2] = lz
-        angular[q, 0] = ax
-        angular[q, 1] = ay
-        angular[q, 2] = az
+        p = spheres[q]
+        acc = np.zeros(6)
+        for m in range(first[q], first[q + 1]):
+            _image_inner(
+                one, centres[p, 0] + offset[m, 0], centres[p, 1] + offset[m, 1],
+                centres[p, 2] + offset[m, 2], radii[p], h, n, dvol, half_diag, acc,
+            )  # fmt: skip
+        linear[q, 0] = acc[0]
+        linear[q, 1] = acc[1]
+        linear[q, 2] = acc[2]
+        angular[q, 0] = acc[3]
+        angular[q, 1] = acc[4]
+        angular[q, 2] = acc[5]
 
 
 def inner_integrals_ref(vel, spheres, centres, radii, h, periodic):

@@ -73,38 +73,41 @@ def box_fraction_sampled(dx, dy, dz, hx, hy, hz, r, samples):
 
 
 @njit(cache=True)
-def add_sphere_fractions(centres, radii, h, shape, periodic, samples, out):
+def add_sphere_fractions(centres, radii, h, shape, first, offset, samples, out):
     """Add every sphere's volume fraction into the interior of ``out`` (n + 2 per axis):
-    cut cells by the level set (``samples`` = 0) or a ``samples``^3 lattice."""
-    nx, ny, nz = shape[0], shape[1], shape[2]
-    n = (nx, ny, nz)
+    cut cells by the level set (``samples`` = 0) or a ``samples``^3 lattice.
+
+    Sphere p is added at each of its copies ``offset[first[p]:first[p + 1]]`` (itself and
+    its periodic images: :func:`~saltation_cli.kernels.images.sphere_copies`, reach
+    r + h), each clipped to the block's cells; no index is wrapped.
+    """
+    n = (shape[0], shape[1], shape[2])
+    lo = np.empty(3, np.int64)
+    hi = np.empty(3, np.int64)
     for p in range(centres.shape[0]):
-        c = (centres[p, 0], centres[p, 1], centres[p, 2])
         r = radii[p]
-        lo = np.empty(3, np.int64)
-        hi = np.empty(3, np.int64)
-        for a in range(3):
-            lo[a] = int(np.floor((c[a] - r) / h[a]))  # 0-based cell index of the low corner
-            hi[a] = int(np.floor((c[a] + r) / h[a]))
-            if not periodic[a]:
-                lo[a] = max(lo[a], 0)
-                hi[a] = min(hi[a], n[a] - 1)
-        for i in range(lo[0], hi[0] + 1):
-            ii = i % nx if periodic[0] else i
-            dx = (i + 0.5) * h[0] - c[0]
-            for j in range(lo[1], hi[1] + 1):
-                jj = j % ny if periodic[1] else j
-                dy = (j + 0.5) * h[1] - c[1]
-                for k in range(lo[2], hi[2] + 1):
-                    kk = k % nz if periodic[2] else k
-                    dz = (k + 0.5) * h[2] - c[2]
-                    if samples > 0:
-                        frac = box_fraction_sampled(dx, dy, dz, h[0], h[1], h[2], r, samples)
-                    else:
-                        frac = box_fraction(dx, dy, dz, h[0], h[1], h[2], r)
-                    if frac > 0.0:
-                        v = out[ii + 1, jj + 1, kk + 1] + frac
-                        out[ii + 1, jj + 1, kk + 1] = v if v < 1.0 else 1.0
+        for m in range(first[p], first[p + 1]):
+            c = (
+                centres[p, 0] + offset[m, 0],
+                centres[p, 1] + offset[m, 1],
+                centres[p, 2] + offset[m, 2],
+            )
+            for a in range(3):  # 0-based cell indices of the low and high corners
+                lo[a] = max(int(np.floor((c[a] - r) / h[a])), 0)
+                hi[a] = min(int(np.floor((c[a] + r) / h[a])), n[a] - 1)
+            for i in range(lo[0], hi[0] + 1):
+                dx = (i + 0.5) * h[0] - c[0]
+                for j in range(lo[1], hi[1] + 1):
+                    dy = (j + 0.5) * h[1] - c[1]
+                    for k in range(lo[2], hi[2] + 1):
+                        dz = (k + 0.5) * h[2] - c[2]
+                        if samples > 0:
+                            frac = box_fraction_sampled(dx, dy, dz, h[0], h[1], h[2], r, samples)
+                        else:
+                            frac = box_fraction(dx, dy, dz, h[0], h[1], h[2], r)
+                        if frac > 0.0:
+                            v = out[i + 1, j + 1, k + 1] + frac
+                            out[i + 1, j + 1, k + 1] = v if v < 1.0 else 1.0
 
 
 def box_fraction_ref(dx, dy, dz, hx, hy, hz, r):

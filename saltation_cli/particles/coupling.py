@@ -50,6 +50,7 @@ from saltation_cli.grid import NO_SLIP, StaggeredGrid
 from saltation_cli.kernels.coupling import inner_integrals
 from saltation_cli.kernels.delta import KERNELS
 from saltation_cli.kernels.ibm.stencils import refresh_markers
+from saltation_cli.kernels.images import image_capacity, sphere_copies
 from saltation_cli.particles.ibm import (
     MarkerSet,
     MarkerStencils,
@@ -59,6 +60,29 @@ from saltation_cli.particles.ibm import (
 )
 from saltation_cli.particles.markers import buried_mask
 from saltation_cli.state import ParticleState
+
+
+def inner_fluid_integrals(vel, ghosts, spheres, centres, radii, h, lengths, periodic):
+    """(sum alpha u dV, sum alpha r x u dV) over each sphere ``spheres[q]``, (len, 3) each:
+    :func:`~saltation_cli.kernels.coupling.inner_integrals` over the spheres and their
+    periodic images (the particle set's halo; reach r + 2 h, the margin of the kernel's
+    loops)."""
+    n = len(spheres)
+    lin = np.zeros((n, 3))
+    ang = np.zeros_like(lin)
+    if n:
+        spheres = np.asarray(spheres, dtype=np.int64)
+        h = np.asarray(h, dtype=float)
+        periodic = np.asarray(periodic, dtype=np.bool_)
+        reach = np.asarray(radii, dtype=float)[spheres] + 2.0 * float(h.max())
+        first = np.empty(n + 1, np.int64)
+        offset = np.empty((image_capacity(n, periodic, with_self=True), 3))
+        sphere_copies(
+            centres, spheres, reach, np.asarray(lengths, dtype=float), periodic, first,
+            offset,
+        )  # fmt: skip
+        inner_integrals(vel, ghosts, spheres, centres, radii, h, first, offset, lin, ang)
+    return lin, ang
 
 
 class ImmersedSpheres:
@@ -184,21 +208,11 @@ class ImmersedSpheres:
         st.update(ms.positions, len(ms))  # the slab sort only
 
     def _inner(self, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        lin = np.zeros((len(self.mobile_idx), 3))
-        ang = np.zeros_like(lin)
-        if len(self.mobile_idx):
-            inner_integrals(
-                vel,
-                self._stencils.ghosts,
-                self.mobile_idx,
-                self.particles.position,
-                self.particles.radius,
-                self.h,
-                self.periodic,
-                lin,
-                ang,
-            )
-        return lin, ang
+        p = self.particles
+        return inner_fluid_integrals(
+            vel, self._stencils.ghosts, self.mobile_idx, p.position, p.radius, self.h,
+            self.lengths, self.periodic,
+        )  # fmt: skip
 
     def start(self, vel: np.ndarray) -> None:
         """Take the inner-fluid integrals of the initial field (call before the first step)."""

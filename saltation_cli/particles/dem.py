@@ -48,6 +48,7 @@ from saltation_cli.grid import PERIODIC
 from saltation_cli.kernels.dem.integrate import substeps
 from saltation_cli.kernels.dem.loads import contact_loads
 from saltation_cli.kernels.dem.parameters import ContactParameters
+from saltation_cli.kernels.images import image_capacity
 from saltation_cli.kernels.lubrication import (
     elastic_compliance,
     lambda_pair_reference,
@@ -153,6 +154,8 @@ class DEM:
         self._nbr = np.zeros((0, self._cap), np.int64)
         self._count = np.zeros(0, np.int64)
         self._moved = np.zeros(0)
+        self._origin = np.zeros(0, np.int64)  # the lists' periodic images (neighbours.py)
+        self._offset = np.zeros((0, 3))
         self._fresh = False  # whether the lists match the positions (see invalidate)
 
     def invalidate(self) -> None:
@@ -206,8 +209,11 @@ class DEM:
         if self._nbr.shape[0] != n:
             self._nbr = np.zeros((n, self._cap), np.int64)
             self._count = np.zeros(n, np.int64)
+            cap = image_capacity(n, self.periodic)
+            self._origin = np.zeros(cap, np.int64)
+            self._offset = np.zeros((cap, 3))
         while True:
-            worst = build_neighbour_list(
+            worst, _ = build_neighbour_list(
                 state.position,
                 state.radius,
                 state.fixed,
@@ -216,6 +222,8 @@ class DEM:
                 self._skin(state),
                 self._nbr,
                 self._count,
+                self._origin,
+                self._offset,
             )
             if worst + 8 <= self._cap:  # room for the rebuilds inside the sub-steps
                 break
@@ -234,8 +242,9 @@ class DEM:
             state.fixed,
             self._nbr,
             self._count,
+            self._origin,
+            self._offset,
             self.lengths,
-            self.periodic,
             self.walls,
             self.contact,
             dt,
@@ -305,6 +314,8 @@ class DEM:
             *buffers,
             self._nbr,
             self._count,
+            self._origin,
+            self._offset,
             self._moved,
             self._skin(state),
         )

@@ -12,8 +12,8 @@ from saltation_cli.kernels.dem import reference as ref
 from saltation_cli.kernels.dem.integrate import drift, kick
 from saltation_cli.kernels.dem.loads import contact_loads
 from saltation_cli.kernels.dem.parameters import ContactParameters
-from saltation_cli.kernels.neighbours import build_neighbour_list
 from saltation_cli.particles import contact_laws as cl
+from tests.neighbour_lists import neighbour_lists
 
 D = 1.0e-3
 RHO = 2650.0
@@ -50,13 +50,12 @@ def params(name, lub_mu=0.0):
 
 def kernel_loads(pos, vel, omega, radius, mass, fixed, cp, dt, old_p, old_s):
     n = len(pos)
-    nbr, count = np.zeros((n, 64), np.int64), np.zeros(n, np.int64)
-    build_neighbour_list(pos, radius, fixed, BOX, PERIODIC, 0.1 * D, nbr, count)
+    nbr, count, origin, offset, _ = neighbour_lists(pos, radius, fixed, BOX, PERIODIC, 0.1 * D)
     force, torque = np.zeros((n, 3)), np.zeros((n, 3))
     new_p, new_s = np.empty_like(old_p), np.empty_like(old_s)
     over = contact_loads(
-        pos, vel, omega, radius, mass, fixed, nbr, count, BOX, PERIODIC, WALLS, cp, dt,
-        old_p, old_s, new_p, new_s, force, torque,
+        pos, vel, omega, radius, mass, fixed, nbr, count, origin, offset, BOX, WALLS, cp,
+        dt, old_p, old_s, new_p, new_s, force, torque,
     )  # fmt: skip
     assert over == 0
     return force, torque, new_p, new_s

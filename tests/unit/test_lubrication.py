@@ -17,9 +17,9 @@ from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC
 from saltation_cli.kernels import lubrication as lub
 from saltation_cli.kernels.dem.loads import contact_loads
 from saltation_cli.kernels.dem.parameters import ContactParameters
-from saltation_cli.kernels.neighbours import build_neighbour_list
 from saltation_cli.particles.dem import DEM
 from saltation_cli.state import MAX_CONTACTS, ParticleState
+from tests.neighbour_lists import neighbour_lists
 
 D, R, RHO = 1.0e-3, 0.5e-3, 2650.0
 MU = 1.0e-3  # water [Pa s]
@@ -69,8 +69,9 @@ def loads(
     radius = np.array(radius, float)
     fixed = np.zeros(n, bool) if fixed is None else np.array(fixed, bool)
     lengths, periodic = np.array(BOX), np.array([True, False, True])
-    nbr, count = np.zeros((n, 8), np.int64), np.zeros(n, np.int64)
-    build_neighbour_list(pos, radius, fixed, lengths, periodic, 0.1 * D, nbr, count)
+    nbr, count, origin, offset, _ = neighbour_lists(
+        pos, radius, fixed, lengths, periodic, 0.1 * D, cap=8
+    )
     walls = np.array(walls, np.int64).reshape(-1, 2)
     params = np.array([0.0, 1e7, 0.1])
     force, torque = np.zeros((n, 3)), np.zeros((n, 3))
@@ -80,8 +81,8 @@ def loads(
     args = (np.array(vel, float), np.zeros((n, 3)), radius, RHO * np.pi / 6 * (2 * radius) ** 3)
     cp = ContactParameters.of(0, params, 0.1, 0.1, 0.4, mu, eps_in, eps_out, compliance)
     contact_loads(
-        pos, *args, fixed, nbr, count, lengths, periodic, walls, cp, 1e-7, partner, spring,
-        new_p, new_s, force, torque,
+        pos, *args, fixed, nbr, count, origin, offset, lengths, walls, cp, 1e-7, partner,
+        spring, new_p, new_s, force, torque,
     )  # fmt: skip
     return force, torque
 

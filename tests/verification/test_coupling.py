@@ -13,8 +13,8 @@ from saltation_cli.domain import Domain
 from saltation_cli.fluid.navier_stokes import FluidSolver, bulk_velocity
 from saltation_cli.fluid.timesteppers import TIME_SCHEMES
 from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC, StaggeredGrid
-from saltation_cli.kernels.coupling import inner_integrals, inner_integrals_ref
-from saltation_cli.particles.coupling import ImmersedSpheres
+from saltation_cli.kernels.coupling import inner_integrals_ref
+from saltation_cli.particles.coupling import ImmersedSpheres, inner_fluid_integrals
 from saltation_cli.particles.dem import DEM
 from saltation_cli.state import FlowState, ParticleState
 
@@ -80,8 +80,7 @@ def test_inner_integrals_match_the_reference_twin_and_the_sphere_volume(periodic
     radii = np.array([0.25, 0.3])
     h = np.asarray(grid.spacing)
     spheres = np.array([0, 1], dtype=np.int64)
-    lin, ang = np.zeros((2, 3)), np.zeros((2, 3))
-    inner_integrals(vel, 1, spheres, centres, radii, h, np.array(periodic), lin, ang)
+    lin, ang = inner_fluid_integrals(vel, 1, spheres, centres, radii, h, grid.lengths, periodic)
     lin_ref, ang_ref = inner_integrals_ref(vel, spheres, centres, radii, h, list(periodic))
     np.testing.assert_allclose(lin, lin_ref, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(ang, ang_ref, rtol=1e-12, atol=1e-12)
@@ -93,18 +92,10 @@ def test_inner_volume_converges_at_second_order():
     errors = []
     for n in (16, 32, 64):
         vel = np.ones((3, n + 2, n + 2, n + 2))
-        lin, ang = np.zeros((1, 3)), np.zeros((1, 3))
-        inner_integrals(
-            vel,
-            1,
-            np.array([0]),
-            np.array([[0.513, 0.47, 0.55]]),
-            np.array([0.25]),
-            np.full(3, 1.0 / n),
-            np.array([True] * 3),
-            lin,
-            ang,
-        )
+        lin, _ = inner_fluid_integrals(
+            vel, 1, [0], np.array([[0.513, 0.47, 0.55]]), np.array([0.25]), np.full(3, 1.0 / n),
+            (1.0, 1.0, 1.0), (True, True, True),
+        )  # fmt: skip
         errors.append(abs(lin[0] / (4.0 / 3.0 * math.pi * 0.25**3) - 1.0).max())
     assert errors[1] < 0.006  # D/dx = 16
     order = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))

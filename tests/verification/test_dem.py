@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC
-from saltation_cli.kernels.neighbours import build_neighbour_list, neighbour_pairs_reference
+from saltation_cli.kernels.neighbours import entry_origin, neighbour_pairs_reference
 from saltation_cli.particles.contact_laws import CONTACT_LAWS
 from saltation_cli.particles.dem import DEM
 from saltation_cli.state import ParticleState
+from tests.neighbour_lists import neighbour_lists
 
 CHANNEL = (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC)
 D, RHO = 1.0e-3, 2650.0
@@ -44,13 +45,13 @@ def test_neighbour_list_matches_brute_force():
     radius = rng.uniform(0.4e-3, 0.6e-3, n)
     fixed = rng.random(n) < 0.3
     periodic = np.array([True, False, True])
-    nbr = np.zeros((n, 64), np.int64)
-    count = np.zeros(n, np.int64)
-    worst = build_neighbour_list(pos, radius, fixed, lengths, periodic, 1e-4, nbr, count)
+    nbr, count, origin, _, worst = neighbour_lists(pos, radius, fixed, lengths, periodic, 1e-4)
     assert worst <= 64
-    got = {(i, int(nbr[i, p])) for i in range(n) for p in range(count[i])}
+    listed = [[entry_origin(e, n, origin) for e in nbr[i, : count[i]]] for i in range(n)]
+    got = {(i, j) for i in range(n) for j in listed[i]}
+    assert any(e >= n for i in range(n) for e in nbr[i, : count[i]])  # images are listed
     assert got == neighbour_pairs_reference(pos, radius, fixed, lengths, periodic, 1e-4)
-    assert all(np.all(np.diff(nbr[i, : count[i]]) > 0) for i in range(n))  # sorted
+    assert all(np.all(np.diff(listed[i]) > 0) for i in range(n))  # sorted, each sphere once
 
 
 def collide(law, e, speed, wall=False, mu=0.0):

@@ -35,22 +35,28 @@ def kick(vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed,
 def drift(pos, quat, vel, omega, fixed, lengths, periodic, dt, moved):
     """x += dt v (wrapped on periodic axes); q <- exp(dt omega / 2) (x) q; track motion.
 
-    ``moved`` accumulates each sphere's displacement since the last neighbour build.
+    ``moved`` accumulates each sphere's displacement since the last neighbour build; a
+    sphere wrapped across a periodic face gets an infinite one, so that the lists and the
+    images, which were built for its position before the wrap, are rebuilt at once (in a
+    distributed run this is where a sphere migrates to its new owner).
     """
     for i in range(pos.shape[0]):
         if not fixed[i]:
             d2 = 0.0
+            wrapped = False
             for d in range(3):
                 step = dt * vel[i, d]
                 x = pos[i, d] + step
                 if periodic[d]:
                     if x < 0.0:
                         x += lengths[d]
+                        wrapped = True
                     elif x >= lengths[d]:
                         x -= lengths[d]
+                        wrapped = True
                 pos[i, d] = x
                 d2 += step * step
-            moved[i] += np.sqrt(d2)
+            moved[i] += np.inf if wrapped else np.sqrt(d2)
             # rotation by the angle |omega| dt about omega (exact for constant omega)
             w0, w1, w2 = omega[i, 0], omega[i, 1], omega[i, 2]
             wm = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
@@ -119,12 +125,16 @@ def substeps(
     w_pred,
     nbr,
     nbr_count,
+    origin,
+    offset,
     moved,
     skin,
 ):
     """``n_sub`` velocity-Verlet steps of length ``h``; neighbour lists rebuilt whenever a
     sphere has moved half the skin (``moved``: motion since the last build, carried across
-    calls). The final history is left in the caller's (a_p, a_s).
+    calls) or a sphere has been wrapped across a periodic face; ``origin`` and ``offset``
+    hold the lists' periodic images (:mod:`saltation_cli.kernels.neighbours`). The final
+    history is left in the caller's (a_p, a_s).
 
     ``cp`` is the :class:`~saltation_cli.kernels.dem.parameters.ContactParameters` record;
     its lubrication correction (``cp.lub_mu = 0``: none) is evaluated every sub-step. With
@@ -143,8 +153,8 @@ def substeps(
         kick(vel, omega, force, torque, ext_force, ext_torque, mass, inertia, fixed, 0.5 * h)
         drift(pos, quat, vel, omega, fixed, lengths, periodic, h, moved)
         if moved.max() > trigger:
-            worst = build_neighbour_list(
-                pos, radius, fixed, lengths, periodic, skin, nbr, nbr_count
+            worst, _ = build_neighbour_list(
+                pos, radius, fixed, lengths, periodic, skin, nbr, nbr_count, origin, offset
             )
             for i in range(moved.shape[0]):
                 moved[i] = 0.0
@@ -174,8 +184,9 @@ def substeps(
             fixed,
             nbr,
             nbr_count,
+            origin,
+            offset,
             lengths,
-            periodic,
             walls,
             cp,
             h,

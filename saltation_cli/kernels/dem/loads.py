@@ -25,6 +25,7 @@ from numba import njit, prange
 from saltation_cli.kernels.contact import normal_force, normal_stiffness
 from saltation_cli.kernels.dem.parameters import EMPTY
 from saltation_cli.kernels.lubrication import lubrication_force
+from saltation_cli.kernels.neighbours import separation
 
 
 @njit(cache=True, inline="always")
@@ -98,28 +99,21 @@ def _contact(
 
 
 @njit(cache=True, inline="always")
-def _partner(i, p, npair, ri, pos, radius, nbr, lengths, periodic, walls):
+def _partner(i, p, npair, ri, pos, radius, nbr, origin, offset, lengths, walls):
     """Partner p of sphere i (its ``npair`` neighbours first, then the walls as
     pseudo-partners; ``ri`` its radius, read once by the caller: stores into the output
     arrays would otherwise make the compiler reload it every partner):
     (history id, sphere index or -1, separation d0, d1, d2, its length, overlap, partner
     radius (0 for a wall)); the unit normal is d / length.
 
-    A sphere pair's separation is the minimum image on periodic axes; a wall's is its unit
-    normal with length 1, so that the normal comes out exact. Nothing divides here: the
-    normal, the effective mass and the lubrication radius are formed only for partners in
-    or near contact (most of a neighbour list is neither)."""
+    A list entry is a sphere or a periodic image (``origin``, ``offset``: see
+    :mod:`saltation_cli.kernels.neighbours`); its history id and its velocity are its
+    origin's. A wall's separation is its unit normal with length 1, so that the normal
+    comes out exact. Nothing divides here: the normal, the effective mass and the
+    lubrication radius are formed only for partners in or near contact (most of a
+    neighbour list is neither)."""
     if p < npair:
-        j = nbr[i, p]
-        d0 = pos[j, 0] - pos[i, 0]
-        d1 = pos[j, 1] - pos[i, 1]
-        d2 = pos[j, 2] - pos[i, 2]
-        if periodic[0]:
-            d0 -= lengths[0] * np.round(d0 / lengths[0])
-        if periodic[1]:
-            d1 -= lengths[1] * np.round(d1 / lengths[1])
-        if periodic[2]:
-            d2 -= lengths[2] * np.round(d2 / lengths[2])
+        j, d0, d1, d2 = separation(i, nbr[i, p], pos, origin, offset)
         dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         rj = radius[j]
         return j, j, d0, d1, d2, dist, ri + rj - dist, rj
@@ -136,8 +130,8 @@ def _partner(i, p, npair, ri, pos, radius, nbr, lengths, periodic, walls):
 
 @njit(cache=True)
 def _sphere_loads(
-    i, pos, vel, omega, radius, mass, fixed, nbr, nbr_count, lengths, periodic, walls, cp,
-    dt, old_partner, old_spring, new_partner, new_spring, force, torque,
+    i, pos, vel, omega, radius, mass, fixed, nbr, nbr_count, origin, offset, lengths, walls,
+    cp, dt, old_partner, old_spring, new_partner, new_spring, force, torque,
 ):  # fmt: skip
     """Contact (and lubrication) force and torque on sphere i, its new history; returns
     1 if its history slots overflowed. One compiled function that the parallel loop of
@@ -162,7 +156,7 @@ def _sphere_loads(
     npair = nbr_count[i]
     for p in range(npair + walls.shape[0]):
         pid, j, d0, d1, d2, dist, delta, rj = _partner(
-            i, p, npair, ri, pos, radius, nbr, lengths, periodic, walls
+            i, p, npair, ri, pos, radius, nbr, origin, offset, lengths, walls
         )
         if delta > 0.0:
             inv = 1.0 / dist
@@ -217,8 +211,8 @@ def _sphere_loads(
 
 @njit(cache=True, parallel=True)
 def contact_loads(
-    pos, vel, omega, radius, mass, fixed, nbr, nbr_count, lengths, periodic, walls, cp, dt,
-    old_partner, old_spring, new_partner, new_spring, force, torque,
+    pos, vel, omega, radius, mass, fixed, nbr, nbr_count, origin, offset, lengths, walls,
+    cp, dt, old_partner, old_spring, new_partner, new_spring, force, torque,
 ):  # fmt: skip
     """Contact force and torque on every mobile sphere; new contact history.
 
@@ -239,8 +233,8 @@ def contact_loads(
         # int64(i): the parallel lowering types i as uint64, the typing pass as int64, and
         # a call with both would compile _sphere_loads twice
         overflow[i] = _sphere_loads(
-            np.int64(i), pos, vel, omega, radius, mass, fixed, nbr, nbr_count, lengths,
-            periodic, walls, cp, dt, old_partner, old_spring, new_partner, new_spring, force,
+            np.int64(i), pos, vel, omega, radius, mass, fixed, nbr, nbr_count, origin, offset,
+            lengths, walls, cp, dt, old_partner, old_spring, new_partner, new_spring, force,
             torque,
         )  # fmt: skip
     return overflow.sum()

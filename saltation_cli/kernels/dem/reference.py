@@ -123,12 +123,14 @@ def _quat_mul(r, q):
 def drift_reference(pos, quat, vel, omega, fixed, lengths, periodic, dt):
     """numpy twin of :func:`~saltation_cli.kernels.dem.integrate.drift`: new (pos, quat,
     displacement): ``x += dt v`` wrapped into [0, L) on periodic axes, ``q <- exp(dt omega
-    / 2) q`` (the rotation by |omega| dt about omega)."""
+    / 2) q`` (the rotation by |omega| dt about omega); a wrapped sphere's displacement is
+    infinite (its neighbour lists and images are rebuilt)."""
     lengths, periodic = np.asarray(lengths, float), np.asarray(periodic, bool)
     mobile = ~np.asarray(fixed, bool)
     step = np.where(mobile[:, None], dt * vel, 0.0)
     x = pos + step
-    x = np.where(periodic & mobile[:, None], np.mod(x, lengths), x)
+    wrap = periodic & mobile[:, None] & ((x < 0.0) | (x >= lengths))
+    x = np.where(wrap, np.mod(x, lengths), x)
     q = np.array(quat, float)
     for i in np.flatnonzero(mobile):
         wm = np.linalg.norm(omega[i])
@@ -137,4 +139,4 @@ def drift_reference(pos, quat, vel, omega, fixed, lengths, periodic, dt):
             r = np.concatenate([[np.cos(half)], omega[i] * (np.sin(half) / wm)])
             q[i] = _quat_mul(r, q[i])
             q[i] /= np.linalg.norm(q[i])
-    return x, q, np.linalg.norm(step, axis=1)
+    return x, q, np.where(wrap.any(axis=1), np.inf, np.linalg.norm(step, axis=1))
