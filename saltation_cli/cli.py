@@ -72,17 +72,49 @@ def _bad_case(exc: CaseError, as_json: bool, path: Path | None) -> None:
     raise typer.Exit(EXIT_BAD_INPUT)
 
 
+def _one_process(rc, path: Path) -> None:
+    """Refuse (exit 2) a ``[run] decomposition`` of more than one rank: runs are one
+    process until the flow solver is distributed (``validate --ranks`` plans them)."""
+    from saltation_cli.config.problems import Problem
+
+    grid = rc.case.run.decomposition
+    if grid is not None and grid[0] * grid[1] != 1:
+        reason = (
+            f"[{grid[0]}, {grid[1]}] is {grid[0] * grid[1]} ranks, but this run is one process"
+            " (distributed runs are not available yet; `saltate validate --ranks N` plans one)"
+        )
+        _bad_case(CaseError([Problem("run.decomposition", reason)]), False, path)
+
+
 @app.command()
-def validate(case: CaseArg, as_json: JsonOpt = False) -> None:
+def validate(
+    case: CaseArg,
+    as_json: JsonOpt = False,
+    ranks: Annotated[
+        int | None,
+        typer.Option(
+            "--ranks",
+            min=1,
+            help="also print the decomposition, cells and memory per rank and the cost on N ranks",
+        ),
+    ] = None,
+) -> None:
     """Check a case file and print what it implies: groups, grids, markers, memory, cost."""
+    from saltation_cli.config.problems import Problem
     from saltation_cli.config.resolve import load_case
-    from saltation_cli.derived import derive
+    from saltation_cli.derived import derive, derive_ranks
+    from saltation_cli.parallel.decomposition import DecompositionError
 
     try:
         rc = load_case(case)
     except CaseError as exc:
         _bad_case(exc, as_json, case)
     derived = derive(rc)
+    if ranks is not None:
+        try:
+            derived["parallel"] = derive_ranks(rc, ranks, derived)
+        except DecompositionError as exc:
+            _bad_case(CaseError([Problem(exc.key, exc.reason), *rc.warnings]), as_json, case)
     if as_json:
         _emit_json(
             {
@@ -97,6 +129,8 @@ def validate(case: CaseArg, as_json: JsonOpt = False) -> None:
         return
     console.out.print(console.derived_table(rc.case.case.name, derived))
     console.out.print(console.phases_table(derived))
+    if "parallel" in derived:
+        console.out.print(console.ranks_table(derived["parallel"]))
     console.print_problems(rc.warnings, console.out)
     console.out.print(f"[green]{case}: valid[/] ({len(rc.warnings)} warnings)")
 
@@ -138,6 +172,7 @@ def run(
         rc = load_case(path)
     except CaseError as exc:
         _bad_case(exc, False, path)
+    _one_process(rc, path)
     console.print_problems(rc.warnings)
     n_threads = _set_threads(threads if threads is not None else rc.case.run.threads)
     target = (

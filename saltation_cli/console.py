@@ -121,6 +121,42 @@ def phases_table(d: dict[str, Any]) -> Table:
     return t
 
 
+def ranks_table(p: dict[str, Any]) -> Table:
+    """A distributed run's decomposition, block, memory and ideal wall time per rank."""
+    t = Table(title=f"on {p['ranks']} ranks", show_header=True, header_style="bold")
+    t.add_column("quantity")
+    t.add_column("value", justify="right")
+    t.add_column("note", style="dim")
+    if "process_grid" not in p:
+        t.add_row("decomposition", "—", p.get("note"))
+        return t
+    px, pz = p["process_grid"]
+    rows = [
+        (
+            "process grid px x pz",
+            f"{px} x {pz}",
+            "run.decomposition" if p["requested"] else "automatic: least halo surface",
+        ),
+        ("largest block (DNS)", " x ".join(map(str, p["largest_block"])), "x, y (whole), z"),
+        ("smallest block", " x ".join(map(str, p["smallest_block"])), None),
+        ("cells per rank", _fmt(float(p["cells_per_rank"]), ".3g"), "the largest block"),
+        (
+            "halo cells per field",
+            _fmt(float(p["halo_cells_per_field"]), ".3g"),
+            f"{p['ghosts']} ghost layers from the neighbours",
+        ),
+        ("memory per rank (DNS phase)", format_bytes(p["memory_bytes_per_rank"]), "estimate"),
+        (
+            "wall time of the pipeline",
+            _fmt(p["wall_hours_ideal"], ".4g", "h"),
+            "core-hours / ranks: ideal scaling, communication not counted",
+        ),
+    ]
+    for q, v, note in rows:
+        t.add_row(q, v, note or "")
+    return t
+
+
 def _prod(v: list[int]) -> int:
     n = 1
     for x in v:

@@ -57,10 +57,15 @@ def ghost_factor(cells: tuple[int, int, int], ghosts: int = 1) -> float:
 
 
 def memory_bytes(
-    cells: tuple[int, int, int], markers: int = 0, particles: int = 0, contacts: int = 0
+    cells: tuple[int, int, int],
+    markers: int = 0,
+    particles: int = 0,
+    contacts: int = 0,
+    ghosts: int = 1,
 ) -> int:
-    """Estimated peak memory of the DNS phase [bytes]."""
-    fluid = 8 * FLOAT64_ARRAYS_PER_CELL * math.prod(cells) * ghost_factor(cells)
+    """Estimated peak memory of the DNS phase [bytes] (of a block of ``cells`` with
+    ``ghosts`` ghost layers: the whole grid, or one rank's block)."""
+    fluid = 8 * FLOAT64_ARRAYS_PER_CELL * math.prod(cells) * ghost_factor(cells, ghosts)
     solid = BYTES_PER_MARKER * markers + BYTES_PER_PARTICLE * particles
     return int(fluid + solid + BYTES_PER_CONTACT * contacts)
 

@@ -171,3 +171,37 @@ def _time_and_cost(rc: ResolvedCase, out: dict[str, Any]) -> None:
         else None
     )
     out["bytes_per_cell"] = out["memory_bytes"] / math.prod(dns) if dns else None
+
+
+def derive_ranks(rc: ResolvedCase, ranks: int, derived: dict[str, Any]) -> dict[str, Any]:
+    """What a run of the case on ``ranks`` ranks implies: its process grid
+    (``[run] decomposition`` or the automatic one), the DNS block, ghost layers and memory
+    of the largest rank, and the wall time of the whole pipeline at ideal scaling of the
+    core-hours of :func:`derive` (communication not counted).
+
+    Raises :class:`~saltation_cli.parallel.decomposition.DecompositionError` (naming
+    ``run.decomposition``) where the process grid does not fit.
+    """
+    from saltation_cli.model import ghost_width
+    from saltation_cli.parallel.decomposition import decomposition_for, describe
+
+    dns = rc.dns_cells
+    if dns is None:
+        return {"ranks": ranks, "note": "no DNS grid: nothing to decompose"}
+    ghosts = ghost_width(rc)
+    requested = rc.case.run.decomposition
+    d = decomposition_for(dns, ranks, tuple(requested) if requested else None, ghosts)
+    out = describe(d, ghosts)
+    out["requested"] = list(requested) if requested else None
+    share = math.prod(d.largest_block()) / math.prod(dns)  # the largest rank's share
+    particles = derived["particles"]["total"]
+    out["memory_bytes_per_rank"] = cost.memory_bytes(
+        d.largest_block(),
+        markers=round(derived["markers"] * share),
+        particles=round(particles * share),
+        contacts=round(CONTACTS_PER_PARTICLE * particles * share),
+        ghosts=ghosts,
+    )
+    hours = derived["cost_core_hours"]
+    out["wall_hours_ideal"] = hours / ranks if hours is not None else None
+    return out

@@ -1,0 +1,1 @@
+"""Distributed runs: the process grid, and (with mpi4py) the communication."""
