@@ -52,9 +52,7 @@ class Halo:
     every axis whole; a distributed halo replaces the periodic copies by exchanges)."""
 
     def __init__(self, domain: Domain) -> None:
-        for a in range(3):
-            if not domain.is_whole(a):
-                raise NotImplementedError("a split axis needs the distributed halo")
+        self._check_axes(domain)
         self.domain = domain
         self.faces = domain.grid.faces
         self.g = domain.ghosts
@@ -66,6 +64,13 @@ class Halo:
         for axis, n in enumerate(domain.local_cells):
             planes = (slice(0, g), slice(n, n + g), slice(g + n, 2 * g + n), slice(g, 2 * g))
             self._copies.append(tuple((Ellipsis, *_plane(axis, s)) for s in planes))
+
+    def _check_axes(self, domain: Domain) -> None:
+        for a in range(3):
+            if not domain.is_whole(a):
+                raise NotImplementedError(
+                    "a split axis needs the distributed halo (parallel.halo_mpi)"
+                )
 
     # -- fill -----------------------------------------------------------------------------
     def _rows(self, f, mode: int) -> bool:

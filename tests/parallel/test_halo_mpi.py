@@ -1,0 +1,27 @@
+"""The distributed halo on 1, 2 and 4 ranks (mpiexec; 4 oversubscribed on 2 cores): every
+rank's ghosts as the one-process halo's, to the last bit, and the reverse accumulation."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("mpi4py")
+
+SCRIPT = Path(__file__).with_name("halo_check.py")
+MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
+
+
+@pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec")
+@pytest.mark.parametrize(
+    ("px", "pz", "ghosts"), [(1, 1, 2), (2, 1, 2), (1, 2, 2), (2, 2, 2), (2, 2, 3), (3, 1, 1)]
+)
+def test_the_distributed_halo_is_the_one_process_halo(px, pz, ghosts):
+    cmd = [MPIEXEC, "-n", str(px * pz), sys.executable, str(SCRIPT), str(px), str(pz), str(ghosts)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f"ok {px}x{pz} g={ghosts}" in done.stdout
