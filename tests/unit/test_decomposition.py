@@ -111,3 +111,19 @@ def test_a_run_refuses_a_decomposition_of_more_than_one_rank(make_case, tmp_path
     assert result.exit_code == 2
     assert "run.decomposition" in result.output and "one process" in result.output
     assert not (tmp_path / "run").exists()  # nothing written
+
+
+def test_one_process_never_imports_mpi():
+    """A serial install works without MPI: planning a distributed run imports no mpi4py."""
+    import subprocess
+    import sys
+
+    args = ["validate", str(CASES / "paper.toml"), "--ranks", "4"]
+    code = (
+        "import sys; from typer.testing import CliRunner; from saltation_cli.cli import app;"
+        f" r = CliRunner().invoke(app, {args!r});"
+        " assert r.exit_code == 0, r.output; assert 'mpi4py' not in sys.modules; print('ok')"
+    )
+
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.stdout.strip() == "ok", done.stderr
