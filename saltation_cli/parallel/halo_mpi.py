@@ -121,4 +121,3 @@ class DistributedHalo(Halo):
         field[hi_owner] += field[hi]
         field[lo] = 0.0
         field[hi] = 0.0
-
