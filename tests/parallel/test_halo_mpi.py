@@ -1,5 +1,6 @@
 """The distributed halo on 1, 2 and 4 ranks (mpiexec; 4 oversubscribed on 2 cores): every
-rank's ghosts as the one-process halo's, to the last bit, and the reverse accumulation."""
+rank's ghosts as the one-process halo's, to the last bit, and the reverse accumulation.
+The other process grids (1x2, 3x1, two layers on 2x2) with ``pytest -m slow``."""
 
 from __future__ import annotations
 
@@ -18,7 +19,15 @@ MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shut
 
 @pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec")
 @pytest.mark.parametrize(
-    ("px", "pz", "ghosts"), [(1, 1, 2), (2, 1, 2), (1, 2, 2), (2, 2, 2), (2, 2, 3), (3, 1, 1)]
+    ("px", "pz", "ghosts"),
+    [
+        (1, 1, 2),
+        (2, 1, 2),
+        (2, 2, 3),
+        pytest.param(1, 2, 2, marks=pytest.mark.slow),
+        pytest.param(2, 2, 2, marks=pytest.mark.slow),
+        pytest.param(3, 1, 1, marks=pytest.mark.slow),
+    ],
 )
 def test_the_distributed_halo_is_the_one_process_halo(px, pz, ghosts):
     cmd = [MPIEXEC, "-n", str(px * pz), sys.executable, str(SCRIPT), str(px), str(pz), str(ghosts)]

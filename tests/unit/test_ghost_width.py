@@ -25,6 +25,10 @@ CASES = {
     "open channel, AB2, Smagorinsky": (OPEN_CHANNEL, "ab2", "smagorinsky"),
     "periodic box, AB2, DNS": (PERIODIC_BOX, "ab2", None),
 }
+#: In the default run: the kernels of runs with spheres (AB2, the WALE spin-up) and the
+#: three-layer check; the other two compile kernel families of their own for the
+#: widths they add (``pytest -m slow``).
+SLOW_CASES = {"open channel, RK3, DNS", "open channel, AB2, Smagorinsky"}
 CELLS = (12, 8, 10)
 
 
@@ -55,7 +59,9 @@ def _run(faces, scheme, closure, ghosts: int, steps: int = 4):
     return dom.interior_of(state.vel).copy(), dom.interior_of(state.p).copy(), rows
 
 
-@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize(
+    "case", [pytest.param(c, marks=pytest.mark.slow) if c in SLOW_CASES else c for c in CASES]
+)
 def test_ghost_widths_one_two_three_give_the_same_flow(case):
     """With one ghost layer, two (a run with spheres) and, for the DNS cases, three (the
     LES kernels on three layers would only add compilation time to the suite)."""
