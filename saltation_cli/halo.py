@@ -136,23 +136,29 @@ class Halo:
         :meth:`accumulate`."""
         for axis in range(3):
             if self.faces[2 * axis] == PERIODIC:
-                if axis == 2 and self._rows(field, ZERO):
-                    continue
-                lo, _, hi, _ = self._copies[axis]
-                field[lo] = 0.0
-                field[hi] = 0.0
+                self._zero_ghosts(field, axis)
+
+    def _zero_ghosts(self, field, axis: int) -> None:
+        if axis == 2 and self._rows(field, ZERO):
+            return
+        lo, _, hi, _ = self._copies[axis]
+        field[lo] = 0.0
+        field[hi] = 0.0
 
     def accumulate(self, field) -> None:
         """Add the ghosts of every periodic axis to the cells they stand for and zero them
         (a 3-D field, or a (3, ...) velocity: each component alike). Wall ghosts are left
         as they are (a stencil clipped at a wall writes there; the next fill overwrites)."""
         for axis in range(3):
-            if self.faces[2 * axis] != PERIODIC:
-                continue
-            if axis == 2 and self._rows(field, ACCUMULATE):
-                continue
-            lo, lo_owner, hi, hi_owner = self._copies[axis]
-            field[lo_owner] += field[lo]
-            field[hi_owner] += field[hi]
-            field[lo] = 0.0
-            field[hi] = 0.0
+            if self.faces[2 * axis] == PERIODIC:
+                self._accumulate_axis(field, axis)
+
+    def _accumulate_axis(self, field, axis: int) -> None:
+        """The periodic ghosts along ``axis`` added to their owners, then zeroed."""
+        if axis == 2 and self._rows(field, ACCUMULATE):
+            return
+        lo, lo_owner, hi, hi_owner = self._copies[axis]
+        field[lo_owner] += field[lo]
+        field[hi_owner] += field[hi]
+        field[lo] = 0.0
+        field[hi] = 0.0

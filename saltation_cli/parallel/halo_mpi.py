@@ -21,7 +21,6 @@ import numpy as np
 
 from saltation_cli.domain import Domain
 from saltation_cli.halo import Halo
-from saltation_cli.kernels.halo import ACCUMULATE, PERIODIC, ZERO
 from saltation_cli.parallel.decomposition import Decomposition
 
 # message tags: axis and direction (towards the low or the high neighbour)
@@ -86,38 +85,16 @@ class DistributedHalo(Halo):
         f[lo] = from_low
         f[hi] = from_high
 
-    def zero_periodic(self, field) -> None:
-        for axis in range(3):
-            if self.faces[2 * axis] != PERIODIC:
-                continue
-            if axis not in self.neighbours and axis == 2 and self._rows(field, ZERO):
-                continue
-            lo, _, hi, _ = self._copies[axis]
-            field[lo] = 0.0
-            field[hi] = 0.0
-
-    def accumulate(self, field) -> None:
-        for axis in range(3):
-            if self.faces[2 * axis] != PERIODIC:
-                continue
-            if axis not in self.neighbours:
-                self._accumulate_local(field, axis)
-                continue
-            lo, lo_owner, hi, hi_owner = self._copies[axis]
-            # my low ghosts belong to my low neighbour's last planes, my high ghosts to my
-            # high neighbour's first: what arrives from the low neighbour (its high ghosts)
-            # is added to my first planes, from the high one to my last
-            from_low, from_high = self._exchange(field, axis, (lo, hi), (hi_owner, lo_owner))
-            field[hi_owner] += from_low
-            field[lo_owner] += from_high
-            field[lo] = 0.0
-            field[hi] = 0.0
-
-    def _accumulate_local(self, field, axis: int) -> None:
-        if axis == 2 and self._rows(field, ACCUMULATE):
+    def _accumulate_axis(self, field, axis: int) -> None:
+        if axis not in self.neighbours:
+            super()._accumulate_axis(field, axis)
             return
         lo, lo_owner, hi, hi_owner = self._copies[axis]
-        field[lo_owner] += field[lo]
-        field[hi_owner] += field[hi]
+        # my low ghosts belong to my low neighbour's last planes, my high ghosts to my
+        # high neighbour's first: what arrives from the low neighbour (its high ghosts)
+        # is added to my first planes, from the high one to my last
+        from_low, from_high = self._exchange(field, axis, (lo, hi), (hi_owner, lo_owner))
+        field[hi_owner] += from_low
+        field[lo_owner] += from_high
         field[lo] = 0.0
         field[hi] = 0.0
