@@ -74,3 +74,17 @@ def sphere_copies(centres, spheres, reach, lengths, periodic, first, offset):
     """Each sphere ``centres[spheres[q]]`` (offset 0, first) and its periodic images: all
     the copies of it that a block's cells can see. See :func:`_images`; returns the count."""
     return _images(centres, spheres, reach, lengths, periodic, True, first, offset)
+
+
+def copies_of(centres, spheres, reach, lengths, periodic) -> tuple[np.ndarray, np.ndarray]:
+    """(first, offset) of :func:`sphere_copies` on arrays of their own: every copy of each
+    sphere ``centres[spheres[q]]`` whose ``reach[q]`` a block's cells can see."""
+    spheres = np.asarray(spheres, dtype=np.int64)
+    periodic = np.asarray(periodic, dtype=np.bool_)
+    first = np.empty(len(spheres) + 1, np.int64)
+    offset = np.empty((image_capacity(len(spheres), periodic, with_self=True), 3))
+    sphere_copies(
+        centres, spheres, np.asarray(reach, dtype=float), np.asarray(lengths, dtype=float),
+        periodic, first, offset,
+    )  # fmt: skip
+    return first, offset

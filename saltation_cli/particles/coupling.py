@@ -50,7 +50,7 @@ from saltation_cli.grid import NO_SLIP, StaggeredGrid
 from saltation_cli.kernels.coupling import inner_integrals
 from saltation_cli.kernels.delta import KERNELS
 from saltation_cli.kernels.ibm.stencils import refresh_markers
-from saltation_cli.kernels.images import image_capacity, sphere_copies
+from saltation_cli.kernels.images import copies_of
 from saltation_cli.particles.ibm import (
     MarkerSet,
     MarkerStencils,
@@ -73,14 +73,8 @@ def inner_fluid_integrals(vel, ghosts, spheres, centres, radii, h, lengths, peri
     if n:
         spheres = np.asarray(spheres, dtype=np.int64)
         h = np.asarray(h, dtype=float)
-        periodic = np.asarray(periodic, dtype=np.bool_)
         reach = np.asarray(radii, dtype=float)[spheres] + 2.0 * float(h.max())
-        first = np.empty(n + 1, np.int64)
-        offset = np.empty((image_capacity(n, periodic, with_self=True), 3))
-        sphere_copies(
-            centres, spheres, reach, np.asarray(lengths, dtype=float), periodic, first,
-            offset,
-        )  # fmt: skip
+        first, offset = copies_of(centres, spheres, reach, lengths, periodic)
         inner_integrals(vel, ghosts, spheres, centres, radii, h, first, offset, lin, ang)
     return lin, ang
 

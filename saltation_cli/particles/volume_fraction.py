@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from saltation_cli.grid import StaggeredGrid
-from saltation_cli.kernels.images import image_capacity, sphere_copies
+from saltation_cli.kernels.images import copies_of
 from saltation_cli.kernels.volume_fraction import add_sphere_fractions
 
 METHODS = ("level_set", "sampled")
@@ -34,16 +34,11 @@ def solid_fraction(
     centres = np.ascontiguousarray(centres, dtype=np.float64).reshape(-1, 3)
     radii = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1)
     h = np.asarray(grid.spacing, dtype=float)
-    periodic = np.asarray(grid.periodic, dtype=np.bool_)
     # the spheres and their periodic images (the particle set's halo): the reach r + h
     # covers the cells the kernel visits
-    n = len(radii)
-    first = np.empty(n + 1, np.int64)
-    offset = np.empty((image_capacity(n, periodic, with_self=True), 3))
-    sphere_copies(
-        centres, np.arange(n), radii + float(h.max()), np.asarray(grid.lengths, dtype=float),
-        periodic, first, offset,
-    )  # fmt: skip
+    first, offset = copies_of(
+        centres, np.arange(len(radii)), radii + float(h.max()), grid.lengths, grid.periodic
+    )
     shape = np.asarray(grid.cells, dtype=np.int64)
     add_sphere_fractions(
         centres, radii, h, shape, first, offset, int(samples) if method == "sampled" else 0, out
