@@ -232,8 +232,10 @@ def potential_leading_coefficient(kp, r_j):
 
 
 @njit(cache=True, inline="always")
-def normal_force(law, params, delta, delta_dot, r_i, r_j, m_eff):
-    r"""Normal contact force [N] (positive = repulsive, clipped at zero) of one contact.
+def normal_load(law, params, delta, delta_dot, r_i, r_j, m_eff):
+    r"""Normal contact force [N] (positive = repulsive, clipped at zero) of one contact and
+    the elastic stiffness dF_e/d(delta) [N/m] (k for the linear law at any overlap, else 0
+    for delta <= 0), the elastic part formed once for both.
 
     Parameters
     ----------
@@ -250,6 +252,11 @@ def normal_force(law, params, delta, delta_dot, r_i, r_j, m_eff):
     m_eff : float
         Effective mass m_i m_j / (m_i + m_j) [kg] (m_i against a wall or a fixed sphere).
 
+    Returns
+    -------
+    (float, float)
+        The force F and the stiffness.
+
     Notes
     -----
     .. math:: F = \max\left(0,\; F_e(\delta) + c(\delta)\, \dot\delta\right)
@@ -263,39 +270,41 @@ def normal_force(law, params, delta, delta_dot, r_i, r_j, m_eff):
     The damping exponent (p - 1)/2 of the leading power p makes the restitution independent
     of the impact speed (exactly for linear and Hertz, to O(delta/R) for the potential law).
     """
-    if delta <= 0.0:
-        return 0.0
     if law == LINEAR:
         k = _linear_k(params, r_i, r_j)
+        if delta <= 0.0:
+            return 0.0, k
         f = k * delta + 2.0 * params[LIN_ZETA] * np.sqrt(m_eff * k) * delta_dot
+    elif delta <= 0.0:
+        return 0.0, 0.0
     elif law == HERTZ:
         kh = _hertz_k(params, r_i, r_j)
         f = (
             kh * delta * np.sqrt(delta)
             + params[HZ_BETA] * np.sqrt(m_eff * kh) * np.sqrt(np.sqrt(delta)) * delta_dot
         )
+        k = 1.5 * kh * np.sqrt(delta)
     elif law == POTENTIAL:
         kp = params[POT_KP]
-        fe = potential_elastic(delta, r_i, r_j, kp)[0]
+        fe, k, _ = potential_elastic(delta, r_i, r_j, kp)
         kl = potential_leading_coefficient(kp, r_j)
         f = fe + params[POT_BETA] * np.sqrt(m_eff * kl * delta) * delta_dot
     else:  # unknown id (the registry validates ids; no raise: it would serialise pranges)
-        f = np.nan
-    return max(f, 0.0)
+        f = k = np.nan
+    return max(f, 0.0), k
+
+
+@njit(cache=True, inline="always")
+def normal_force(law, params, delta, delta_dot, r_i, r_j, m_eff):
+    """Normal contact force [N] of one contact (:func:`normal_load`'s force)."""
+    return normal_load(law, params, delta, delta_dot, r_i, r_j, m_eff)[0]
 
 
 @njit(cache=True, inline="always")
 def normal_stiffness(law, params, delta, r_i, r_j):
-    """dF_elastic/d(delta) [N/m] at ``delta``: k for the linear law, else 0 for delta <= 0."""
-    if law == LINEAR:
-        return _linear_k(params, r_i, r_j)
-    if delta <= 0.0:
-        return 0.0
-    if law == HERTZ:
-        return 1.5 * _hertz_k(params, r_i, r_j) * np.sqrt(delta)
-    if law == POTENTIAL:
-        return potential_elastic(delta, r_i, r_j, params[POT_KP])[1]
-    return np.nan  # unknown id (validated by the registry; a raise would serialise pranges)
+    """dF_elastic/d(delta) [N/m] at ``delta``: k for the linear law, else 0 for delta <= 0
+    (:func:`normal_load`'s stiffness)."""
+    return normal_load(law, params, delta, 0.0, r_i, r_j, 1.0)[1]
 
 
 @njit(cache=True, inline="always")

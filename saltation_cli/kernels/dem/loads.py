@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from saltation_cli.kernels.contact import normal_force, normal_stiffness
+from saltation_cli.kernels.contact import normal_load
 from saltation_cli.kernels.dem.parameters import EMPTY
 from saltation_cli.kernels.lubrication import lubrication_force
 from saltation_cli.kernels.neighbours import separation
@@ -36,13 +36,17 @@ def _cross(a0, a1, a2, b0, b1, b2):
 @njit(cache=True)
 def _contact(
     i, partner, n0, n1, n2, delta, ri, rj, m_eff, wv0, wv1, wv2, wo0, wo1, wo2, vel, omega,
-    law, params, kt_ratio, zeta_t, mu, dt, old_partner, old_spring,
+    law, params, kt_ratio, zeta_t, mu, dt, old_partner, old_spring, hint,
 ):  # fmt: skip
     """Load on sphere i from one contact (the fields of the contact record as scalars:
     a record passed by value to this per-contact call cost some 10 % of the DEM).
 
-    Returns (fx, fy, fz, tx, ty, tz, sx, sy, sz): force and torque on i, and its new spring.
-    ``wv``/``wo`` are the partner's velocity and angular velocity (zero for a wall).
+    Returns (fx, fy, fz, tx, ty, tz, sx, sy, sz, slot): force and torque on i, its new
+    spring, and the slot of the pair's spring in the last step's history (-1: a new contact).
+    ``wv``/``wo`` are the partner's velocity and angular velocity (zero for a wall). The
+    search for that slot starts at ``hint`` (the slot after the last contact's) and wraps:
+    the partners come in the order of the last step, so it usually hits at once, and a
+    partner has at most one slot, so the order of the search cannot change the result.
 
     Notes
     -----
@@ -61,13 +65,17 @@ def _contact(
     vc2 = vel[i, 2] - wv2 + ai * ci[2] + aj * cj[2]
     vn = vc0 * n0 + vc1 * n1 + vc2 * n2  # overlap rate
     vt0, vt1, vt2 = vc0 - vn * n0, vc1 - vn * n1, vc2 - vn * n2
-    fn = normal_force(law, params, delta, vn, ri, rj, m_eff)
+    fn, kn = normal_load(law, params, delta, vn, ri, rj, m_eff)
     # the spring of this pair from the last step, turned into the current tangent plane
     s0 = s1 = s2 = 0.0
     slot = -1
-    for k in range(old_partner.shape[1]):  # no break: a prange body must have one exit
-        if slot < 0 and old_partner[i, k] == partner:
+    slots = old_partner.shape[1]
+    k = hint
+    for _ in range(slots):
+        if old_partner[i, k] == partner:
             slot = k
+            break
+        k = k + 1 if k + 1 < slots else 0
     if slot >= 0:
         s0, s1, s2 = old_spring[i, slot, 0], old_spring[i, slot, 1], old_spring[i, slot, 2]
     mag = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
@@ -80,7 +88,7 @@ def _contact(
     s0 += vt0 * dt
     s1 += vt1 * dt
     s2 += vt2 * dt
-    kt = kt_ratio * normal_stiffness(law, params, delta, ri, rj)
+    kt = kt_ratio * kn
     eta = 2.0 * zeta_t * np.sqrt(m_eff * kt)
     ft0 = -kt * s0 - eta * vt0
     ft1 = -kt * s1 - eta * vt1
@@ -95,7 +103,7 @@ def _contact(
             s1 = -(ft1 + eta * vt1) / kt
             s2 = -(ft2 + eta * vt2) / kt
     tq = _cross(ai * n0, ai * n1, ai * n2, ft0, ft1, ft2)
-    return (ft0 - fn * n0, ft1 - fn * n1, ft2 - fn * n2, tq[0], tq[1], tq[2], s0, s1, s2)
+    return (ft0 - fn * n0, ft1 - fn * n1, ft2 - fn * n2, tq[0], tq[1], tq[2], s0, s1, s2, slot)
 
 
 @njit(cache=True, inline="always")
@@ -103,20 +111,18 @@ def _partner(i, p, npair, ri, pos, radius, nbr, origin, offset, lengths, walls):
     """Partner p of sphere i (its ``npair`` neighbours first, then the walls as
     pseudo-partners; ``ri`` its radius, read once by the caller: stores into the output
     arrays would otherwise make the compiler reload it every partner):
-    (history id, sphere index or -1, separation d0, d1, d2, its length, overlap, partner
-    radius (0 for a wall)); the unit normal is d / length.
+    (history id, sphere index or -1, separation d0, d1, d2, its squared length, partner
+    radius (0 for a wall), a wall's overlap).
 
     A list entry is a sphere or a periodic image (``origin``, ``offset``: see
     :mod:`saltation_cli.kernels.neighbours`); its history id and its velocity are its
-    origin's. A wall's separation is its unit normal with length 1, so that the normal
-    comes out exact. Nothing divides here: the normal, the effective mass and the
-    lubrication radius are formed only for partners in or near contact (most of a
-    neighbour list is neither)."""
+    origin's. A wall's separation is its unit normal (squared length 1), so that the normal
+    comes out exact. Nothing divides or takes a root here: the distance, the normal, the
+    effective mass and the lubrication radius are formed only for partners in or near
+    contact (most of a neighbour list is neither)."""
     if p < npair:
         j, d0, d1, d2 = separation(i, nbr[i, p], pos, origin, offset)
-        dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        rj = radius[j]
-        return j, j, d0, d1, d2, dist, ri + rj - dist, rj
+        return j, j, d0, d1, d2, d0 * d0 + d1 * d1 + d2 * d2, radius[j], 0.0
     w = p - npair
     axis, side = walls[w, 0], walls[w, 1]
     x = pos[i, axis]
@@ -125,7 +131,7 @@ def _partner(i, p, npair, ri, pos, radius, nbr, origin, offset, lengths, walls):
     n0 = nn if axis == 0 else 0.0
     n1 = nn if axis == 1 else 0.0
     n2 = nn if axis == 2 else 0.0
-    return -2 - w, -1, n0, n1, n2, 1.0, ri - gap, 0.0
+    return -2 - w, -1, n0, n1, n2, 1.0, 0.0, ri - gap
 
 
 @njit(cache=True)
@@ -152,12 +158,23 @@ def _sphere_loads(
     lub_mu, lub_eps_in, lub_eps_out = cp.lub_mu, cp.lub_eps_in, cp.lub_eps_out
     lub_compliance = cp.lub_compliance
     ri = radius[i]
+    # a pair is "far" beyond (1 + eps_out)(r_i + r_j) (r_lub <= r_i + r_j): the margin
+    # 1e-6 keeps every pair that the exact tests below could take
+    far = (1.0 + max(lub_eps_out, 0.0) if lub_mu > 0.0 else 1.0) * (1.0 + 1e-6)
+    far *= far
     k = 0
+    hint = 0  # where the search for the next contact's old spring starts
     npair = nbr_count[i]
     for p in range(npair + walls.shape[0]):
-        pid, j, d0, d1, d2, dist, delta, rj = _partner(
+        pid, j, d0, d1, d2, sumsq, rj, delta = _partner(
             i, p, npair, ri, pos, radius, nbr, origin, offset, lengths, walls
         )
+        dist = 1.0
+        if j >= 0:
+            if sumsq > far * (ri + rj) * (ri + rj):
+                continue  # neither in contact nor near it: no root taken
+            dist = np.sqrt(sumsq)
+            delta = ri + rj - dist
         if delta > 0.0:
             inv = 1.0 / dist
             n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
@@ -170,8 +187,10 @@ def _sphere_loads(
                 wv0 = wv1 = wv2 = wo0 = wo1 = wo2 = 0.0
             load = _contact(
                 i, pid, n0, n1, n2, delta, ri, rj, m_eff, wv0, wv1, wv2, wo0, wo1, wo2, vel,
-                omega, law, params, kt_ratio, zeta_t, mu, dt, old_partner, old_spring,
+                omega, law, params, kt_ratio, zeta_t, mu, dt, old_partner, old_spring, hint,
             )  # fmt: skip
+            if load[9] >= 0:
+                hint = load[9] + 1 if load[9] + 1 < slots else 0
             f0 += load[0]
             f1 += load[1]
             f2 += load[2]
