@@ -170,6 +170,25 @@ class Domain:
         n, h, g = self.local_cells[axis], self.spacing[axis], self.ghosts
         return (np.arange(n + 2 * g) - g + 1 + self.offset[axis]) * h
 
+    # -- reductions over the ranks --------------------------------------------------------
+    # Scalars only (a step's dt, a bulk velocity, a diagnostic); gathered to every rank and
+    # combined there in a fixed way, so every rank gets the same value and the same
+    # process grid the same value each run. On one process the value itself.
+    def max_over_ranks(self, value: float) -> float:
+        """The largest of every rank's ``value``."""
+        if self.comm is None:
+            return value
+        return max(self.comm.allgather(value))
+
+    def sum_over_ranks(self, value: float) -> float:
+        """The sum of every rank's ``value``, correctly rounded (``math.fsum``: it does not
+        depend on the order of the ranks)."""
+        if self.comm is None:
+            return value
+        import math
+
+        return math.fsum(self.comm.allgather(value))
+
     # -- allocation ---------------------------------------------------------------------
     def new_field(self, dtype=np.float64):
         """A zeroed cell-centred field with ghosts."""

@@ -63,6 +63,12 @@ class FluidSolver:
     immersed : the immersed boundaries
         (:class:`~saltation_cli.fluid.interfaces.ImmersedForcing`) or None; see
         :meth:`with_immersed` for a solver with other ones.
+    halo : the halo of ``grid``'s domain; default :class:`~saltation_cli.halo.Halo` (one
+        process). A distributed run passes its
+        :class:`~saltation_cli.parallel.halo_mpi.DistributedHalo` and
+        :class:`~saltation_cli.parallel.pressure_mpi.DistributedPoissonSolver` and a
+        domain with the communicator: the CFL rate, the eddy viscosity's maximum and the
+        bulk velocity are then reduced over the ranks.
     """
 
     def __init__(
@@ -80,6 +86,7 @@ class FluidSolver:
         wall_method: str = "tridiagonal",
         pressure: PressureSolver | None = None,
         immersed: ImmersedForcing | None = None,
+        halo: Halo | None = None,
     ) -> None:
         if scheme not in TIME_SCHEMES:
             raise ValueError(f"unknown time scheme {scheme!r}; known: {sorted(TIME_SCHEMES)}")
@@ -89,7 +96,7 @@ class FluidSolver:
             raise ValueError("a constant flow rate needs a periodic x axis")
         self.grid = grid
         self.domain = domain
-        self.halo = Halo(domain)
+        self.halo = Halo(domain) if halo is None else halo
         self.nu = float(nu)
         self.scheme = TIME_SCHEMES[scheme](domain)
         self.body_force = np.asarray(body_force, dtype=np.float64)
@@ -215,19 +222,23 @@ class FluidSolver:
     def stable_dt(self, vel: np.ndarray, cfl: float, viscous_limit: float) -> float:
         """The largest dt with CFL number ``cfl`` and within ``viscous_limit`` of the
         explicit diffusion limit :math:`1 / (2 \\nu_e \\sum_a 1/h_a^2)`."""
-        rate = centre_cfl_rate(vel, self.inv_h, self.domain.ghosts)
-        nu_max = self.nu + (float(self.nu_t.max()) if self.nu_t is not None else 0.0)
+        rate = self.domain.max_over_ranks(centre_cfl_rate(vel, self.inv_h, self.domain.ghosts))
+        nu_t = float(self.nu_t.max()) if self.nu_t is not None else 0.0
+        nu_max = self.nu + self.domain.max_over_ranks(nu_t)
         dt_visc = viscous_limit / (2.0 * nu_max * float((self.inv_h**2).sum()))
         return dt_visc if rate == 0.0 else min(cfl / rate, dt_visc)
 
     def cfl(self, vel: np.ndarray, dt: float) -> float:
         """The convective CFL number dt max(|u|/dx + |v|/dy + |w|/dz)."""
-        return float(centre_cfl_rate(vel, self.inv_h, self.domain.ghosts)) * dt
+        rate = centre_cfl_rate(vel, self.inv_h, self.domain.ghosts)
+        return float(self.domain.max_over_ranks(rate)) * dt
 
 
 def bulk_velocity(grid: StaggeredGrid | Domain, vel: np.ndarray) -> float:
     """Volume-averaged streamwise velocity over the box [m/s] (``grid`` a grid, or the
-    domain whose fields ``vel`` is of)."""
+    domain whose fields ``vel`` is of: a rank's block, summed over the ranks)."""
     r = grid.unknown_ranges(0)
     block = vel[0, r[0, 0] : r[0, 1], r[1, 0] : r[1, 1], r[2, 0] : r[2, 1]]
+    if isinstance(grid, Domain):
+        return grid.sum_over_ranks(float(block.sum())) / grid.grid.n_cells
     return float(block.sum()) / grid.n_cells

@@ -85,6 +85,11 @@ class Decomposition:
                 f" blocks of {smallest[0]} x {smallest[1]} cells, fewer than the {ghosts} ghost"
                 " layers they must give their neighbours"
             )
+        if nz // 2 + 1 < self.pz:
+            raise DecompositionError(
+                f"the pressure solver splits the {nz // 2 + 1} Fourier modes of z over"
+                f" pz = {self.pz} ranks; use fewer ranks along z"
+            )
         if ny < max(self.px, self.pz):
             raise DecompositionError(
                 f"the pressure solver's pencils split y ({ny} cells) over"

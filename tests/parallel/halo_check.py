@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 from mpi4py import MPI
+from rank_report import report, run  # beside this script (its folder is on sys.path)
 
 from saltation_cli.domain import Domain
 from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC, StaggeredGrid
@@ -83,13 +84,8 @@ def main(px: int, pz: int, g: int) -> int:
             sel[1 + axis] = ghost
             if np.any(mine_part[tuple(sel)]):
                 failures.append(f"rank {rank}: ghosts along axis {axis} left after accumulate")
-    failures = comm.allgather(failures)
-    if rank == 0:
-        bad = [f for fs in failures for f in fs]
-        print("\n".join(bad) if bad else f"ok {px}x{pz} g={g}")
-        return 1 if bad else 0
-    return 0
+    return report(comm, failures, f"ok {px}x{pz} g={g}")
 
 
 if __name__ == "__main__":
-    sys.exit(main(*map(int, sys.argv[1:4])))
+    sys.exit(run(main, *map(int, sys.argv[1:4])))

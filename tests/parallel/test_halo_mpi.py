@@ -4,17 +4,11 @@ The other process grids (1x2, 3x1, two layers on 2x2) with ``pytest -m slow``.""
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
 
 pytest.importorskip("mpi4py")
 
-SCRIPT = Path(__file__).with_name("halo_check.py")
-MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
+from tests.parallel.mpirun import MPIEXEC, mpirun
 
 
 @pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec")
@@ -30,7 +24,6 @@ MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shut
     ],
 )
 def test_the_distributed_halo_is_the_one_process_halo(px, pz, ghosts):
-    cmd = [MPIEXEC, "-n", str(px * pz), sys.executable, str(SCRIPT), str(px), str(pz), str(ghosts)]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    done = mpirun("halo_check.py", px * pz, px, pz, ghosts)
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"ok {px}x{pz} g={ghosts}" in done.stdout

@@ -77,6 +77,8 @@ def test_process_grids_that_do_not_fit_are_refused_naming_the_key():
         decomposition_for((64, 32, 6), 4, (1, 4), ghosts=2)
     with pytest.raises(DecompositionError, match="pencils split y"):
         decomposition_for((64, 2, 64), 4, (1, 4), ghosts=1)
+    with pytest.raises(DecompositionError, match="3 Fourier modes of z over pz = 4"):
+        decomposition_for((64, 32, 4), 4, (1, 4), ghosts=1)
     with pytest.raises(DecompositionError, match="do not fit"):
         process_grid((4, 4, 4), 7)
 

@@ -1,0 +1,101 @@
+"""Pencil transposes of a distributed run (mpi4py ``Alltoallv``).
+
+A block array of one rank holds a range of two split axes. Within a sub-communicator of
+``p`` ranks (one row or column of the process grid), :class:`Transpose` turns an array
+whose axis ``whole`` is split over the ``p`` ranks and whose axis ``split`` is whole
+into one where ``whole`` is whole and ``split`` is split (its :func:`~saltation_cli.
+parallel.decomposition.split` blocks): the exchange of 2DECOMP&FFT's ``transpose_x_to_y``
+(Li & Laizet 2010), with the array's axis order kept (no reordering in memory).
+
+References
+----------
+Li, N. & Laizet, S. 2010 2DECOMP&FFT - a highly scalable 2D decomposition library and FFT
+interface. Cray User Group 2010 conference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from saltation_cli.parallel.decomposition import split
+
+
+def _index(axis: int, lo: int, hi: int) -> tuple[slice, ...]:
+    out = [slice(None)] * 3
+    out[axis] = slice(lo, hi)
+    return tuple(out)
+
+
+class Transpose:
+    """Redistribute 3-D arrays between two pencil orientations over ``comm``.
+
+    Parameters
+    ----------
+    comm : mpi4py communicator of the ``p`` ranks that share the other split axis.
+    shape_in : the local shape before (axis ``whole`` holds this rank's block of it).
+    whole : the axis split before and whole after.
+    split_axis : the axis whole before and split after.
+    n_whole : the global length of axis ``whole``.
+
+    The blocks of both axes follow :func:`~saltation_cli.parallel.decomposition.split`
+    over the ranks of ``comm`` in rank order. :meth:`forward` goes from the first
+    orientation to the second, :meth:`backward` back; both are exact copies.
+    """
+
+    def __init__(self, comm, shape_in, whole: int, split_axis: int, n_whole: int) -> None:
+        self.comm = comm
+        p, me = comm.Get_size(), comm.Get_rank()
+        self.whole, self.split = whole, split_axis
+        self.shape_in = tuple(shape_in)
+        self.a_blocks = split(n_whole, p)  # the blocks of ``whole`` (before: mine is a_blocks[me])
+        self.b_blocks = split(self.shape_in[split_axis], p)
+        if self.shape_in[whole] != self.a_blocks[me][1]:
+            raise ValueError(
+                f"axis {whole}: {self.shape_in[whole]} local cells, the block is"
+                f" {self.a_blocks[me]}"
+            )
+        out = list(self.shape_in)
+        out[whole] = n_whole
+        out[split_axis] = self.b_blocks[me][1]
+        self.shape_out = tuple(out)
+        # counts of the pieces: before, piece q is my block of ``whole`` x q's of ``split``
+        rest_in = int(np.prod(self.shape_in)) // (self.shape_in[whole] * self.shape_in[split_axis])
+        na, nb = self.shape_in[whole], self.b_blocks[me][1]
+        self._send = np.array([na * b[1] * rest_in for b in self.b_blocks], np.int64)
+        self._recv = np.array([a[1] * nb * rest_in for a in self.a_blocks], np.int64)
+
+    @staticmethod
+    def _displacements(counts: np.ndarray) -> np.ndarray:
+        return np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
+
+    def _exchange(self, src, dst, pieces_from, pieces_to, send_counts, recv_counts):
+        from mpi4py import MPI
+
+        send = np.empty(int(send_counts.sum()), src.dtype)
+        recv = np.empty(int(recv_counts.sum()), src.dtype)
+        sd, rd = self._displacements(send_counts), self._displacements(recv_counts)
+        for q, index in enumerate(pieces_from):
+            piece = src[index]
+            send[sd[q] : sd[q] + send_counts[q]].reshape(piece.shape)[...] = piece
+        kind = MPI.DOUBLE if src.dtype == np.float64 else MPI.C_DOUBLE_COMPLEX
+        self.comm.Alltoallv([send, (send_counts, sd), kind], [recv, (recv_counts, rd), kind])
+        for q, index in enumerate(pieces_to):
+            view = dst[index]
+            view[...] = recv[rd[q] : rd[q] + recv_counts[q]].reshape(view.shape)
+        return dst
+
+    def forward(self, a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``a`` (``shape_in``) in the second orientation (``shape_out``)."""
+        if out is None:
+            out = np.empty(self.shape_out, a.dtype)
+        send = [_index(self.split, lo, lo + n) for lo, n in self.b_blocks]
+        recv = [_index(self.whole, lo, lo + n) for lo, n in self.a_blocks]
+        return self._exchange(a, out, send, recv, self._send, self._recv)
+
+    def backward(self, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``b`` (``shape_out``) back in the first orientation (``shape_in``)."""
+        if out is None:
+            out = np.empty(self.shape_in, b.dtype)
+        send = [_index(self.whole, lo, lo + n) for lo, n in self.a_blocks]
+        recv = [_index(self.split, lo, lo + n) for lo, n in self.b_blocks]
+        return self._exchange(b, out, send, recv, self._recv, self._send)
