@@ -72,6 +72,24 @@ def _bad_case(exc: CaseError, as_json: bool, path: Path | None) -> None:
     raise typer.Exit(EXIT_BAD_INPUT)
 
 
+def _not_launched_on_ranks(command: str) -> None:
+    """Refuse (exit 2, before anything is written) ``saltate run|restart`` started by
+    mpiexec on more than one rank: every rank would run the whole case into the same run
+    directory. The flow solver runs on ranks (``mpiexec -n N saltate bench fluid``); the
+    pipeline does not yet."""
+    from saltation_cli.parallel.launch import launched_rank, launched_ranks
+
+    ranks = launched_ranks()
+    if ranks > 1:
+        if launched_rank() == 0:
+            console.err.print(
+                f"[bold red]error[/]: `saltate {command}` started on {ranks} ranks: runs are one"
+                " process for now (`saltate validate --ranks N` plans a distributed run,"
+                " `mpiexec -n N saltate bench fluid` measures one)"
+            )
+        raise typer.Exit(EXIT_BAD_INPUT)
+
+
 def _one_process(rc, path: Path) -> None:
     """Refuse (exit 2) a ``[run] decomposition`` of more than one rank: runs are one
     process until the flow solver is distributed (``validate --ranks`` plans them)."""
@@ -162,6 +180,7 @@ def run(
     ] = None,
 ) -> None:
     """Run a case through its phases (the embedded demo case without an argument)."""
+    _not_launched_on_ranks("run")
     from saltation_cli.config.resolve import load_case
     from saltation_cli.embedded import default_case
     from saltation_cli.io.run_directory import RunDirectoryError, default_run_dir
@@ -265,6 +284,7 @@ def restart(
     ] = None,
 ) -> None:
     """Continue an interrupted run from its newest valid checkpoint."""
+    _not_launched_on_ranks("restart")
     from saltation_cli.io.checkpoint import CheckpointError
     from saltation_cli.io.run_directory import RunDirectoryError
     from saltation_cli.phases.session import RestartRefused, restart_point
@@ -494,6 +514,11 @@ def bench(
     if scheme not in ("ab2", "rk3"):
         console.err.print(f"[bold red]error[/]: --scheme: expected ab2 or rk3, got {scheme!r}")
         raise typer.Exit(EXIT_BAD_INPUT)
+    from saltation_cli.parallel.launch import launched_ranks
+
+    if launched_ranks() > 1:
+        _bench_fluid_distributed(cells, steps, scheme, threads, as_json)
+        return
     from saltation_cli.bench.fluid import run_fluid_bench
 
     n = _set_threads(threads)
@@ -521,6 +546,44 @@ def bench(
         ),
         markup=False,
     )
+
+
+def _bench_fluid_distributed(cells, steps: int, scheme: str, threads: int, as_json: bool):
+    """``saltate bench fluid`` under mpiexec: every rank measures, rank 0 prints."""
+    import numba
+
+    from saltation_cli.bench.fluid_mpi import run_distributed_fluid_bench
+    from saltation_cli.bench.machine import host_line
+    from saltation_cli.parallel.decomposition import DecompositionError
+    from saltation_cli.parallel.launch import threads_per_rank
+
+    cores = numba.config.NUMBA_NUM_THREADS
+    n = threads_per_rank(cores) if threads == 0 else min(threads, cores)
+    try:
+        res = run_distributed_fluid_bench(cells, steps, scheme, n)
+    except DecompositionError as exc:
+        console.err.print(f"[bold red]error[/]: --grid: {exc.reason}")
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+    if res is None:  # not rank 0
+        return
+    if as_json:
+        _emit_json(res.as_dict())
+        return
+    px, pz = res.process_grid
+    mb = 1.0 / 2**20
+    console.out.print(
+        f"fluid {scheme} {'x'.join(map(str, cells))} on {res.ranks} ranks ({px} x {pz})"
+        f" x {n} thread(s): {res.ns_per_cell_step:.1f} ns/cell/step"
+        f" ({1e3 * res.seconds_per_step:.1f} ms/step)"
+    )
+    console.out.print(
+        f"  per step and rank (largest): halo exchange {1e3 * res.halo_seconds_per_step:.1f} ms"
+        f" ({res.halo_bytes_per_step * mb:.2f} MiB sent), pressure solves"
+        f" {1e3 * res.pressure_seconds_per_step:.1f} ms, of them transposes"
+        f" {1e3 * res.transpose_seconds_per_step:.1f} ms"
+        f" ({res.transpose_bytes_per_step * mb:.2f} MiB sent)"
+    )
+    console.out.print(host_line(res.machine), markup=False)
 
 
 @app.command()

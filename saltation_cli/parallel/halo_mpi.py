@@ -17,6 +17,8 @@ Decomposition`); its neighbours along x are ``(ix -+ 1) mod px`` and along z
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from saltation_cli.domain import Domain
@@ -45,6 +47,9 @@ class DistributedHalo(Halo):
         super().__init__(domain)
         ix, iz = decomposition.coords(rank)
         px, pz = decomposition.px, decomposition.pz
+        #: what the exchanges cost so far and what they sent, for the benchmarks
+        self.seconds = 0.0
+        self.bytes_sent = 0
         #: per split axis, the (low, high) neighbour ranks
         self.neighbours = {}
         if px > 1:
@@ -59,6 +64,7 @@ class DistributedHalo(Halo):
     def _exchange(self, f, axis: int, send: tuple, recv: tuple) -> list[np.ndarray]:
         """Send ``f[send[0]]`` to the low neighbour and ``f[send[1]]`` to the high one;
         return what came from the low and the high neighbour (shaped as ``f[recv[i]]``)."""
+        t0 = time.perf_counter()
         low, high = self.neighbours[axis]
         out = [np.empty_like(f[recv[0]]), np.empty_like(f[recv[1]])]
         sends = [np.ascontiguousarray(f[send[0]]), np.ascontiguousarray(f[send[1]])]
@@ -72,6 +78,8 @@ class DistributedHalo(Halo):
         from mpi4py import MPI
 
         MPI.Request.Waitall(reqs)
+        self.bytes_sent += sends[0].nbytes + sends[1].nbytes
+        self.seconds += time.perf_counter() - t0
         return out
 
     def _periodic(self, f, axis: int) -> None:

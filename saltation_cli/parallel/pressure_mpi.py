@@ -126,6 +126,12 @@ class DistributedPoissonSolver:
             self._inv_eig = np.ascontiguousarray(inv)
             self._pivots = None
 
+    @property
+    def transposes(self) -> tuple[Transpose, ...]:
+        """The three transposes a solve runs (each forward and back), with their cost
+        counters (``seconds``, ``bytes_sent``)."""
+        return (self._to_z, self._modes_z, self._to_x)
+
     def _solve_y(self, spec: np.ndarray) -> np.ndarray:
         """Step 4 on the y-pencil of modes (contiguous, shape (lx, ny, mz))."""
         if self._pivots is None:
@@ -137,6 +143,7 @@ class DistributedPoissonSolver:
             return spec
         if spec.size == 0:
             return spec
+        spec = np.ascontiguousarray(spec)  # the sweeps run on the array's memory order
         zero_line = spec[0, :, 0] if self.has_zero_mode else None
         if zero_line is not None:
             zero_line -= zero_line.mean()  # compatibility: remove mean(rhs)

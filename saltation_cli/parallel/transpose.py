@@ -15,6 +15,8 @@ interface. Cray User Group 2010 conference.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from saltation_cli.parallel.decomposition import split
@@ -63,29 +65,58 @@ class Transpose:
         na, nb = self.shape_in[whole], self.b_blocks[me][1]
         self._send = np.array([na * b[1] * rest_in for b in self.b_blocks], np.int64)
         self._recv = np.array([a[1] * nb * rest_in for a in self.a_blocks], np.int64)
+        #: what the transposes cost so far (packing included) and what they sent to
+        #: other ranks, for the benchmarks
+        self.seconds = 0.0
+        self.bytes_sent = 0
+        self._kept: dict = {}
+
+    def _buffers(self, dtype, n_send: int, n_recv: int):
+        """Send and receive buffers kept from call to call (fresh ones of several MiB
+        cost their page faults on every transpose)."""
+        key = (np.dtype(dtype).str, n_send, n_recv)
+        if key not in self._kept:
+            self._kept[key] = (np.empty(n_send, dtype), np.empty(n_recv, dtype))
+        return self._kept[key]
 
     @staticmethod
     def _displacements(counts: np.ndarray) -> np.ndarray:
         return np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
 
     def _exchange(self, src, dst, pieces_from, pieces_to, send_counts, recv_counts):
+        """Piece q of ``src`` (``pieces_from[q]``) to rank q, which puts it at its
+        ``pieces_to[me]``. My own piece is copied directly, not through MPI."""
         from mpi4py import MPI
 
-        send = np.empty(int(send_counts.sum()), src.dtype)
-        recv = np.empty(int(recv_counts.sum()), src.dtype)
+        t0 = time.perf_counter()
+        me = self.comm.Get_rank()
+        send_counts, recv_counts = send_counts.copy(), recv_counts.copy()
+        send_counts[me] = recv_counts[me] = 0
+        send, recv = self._buffers(src.dtype, int(send_counts.sum()), int(recv_counts.sum()))
         sd, rd = self._displacements(send_counts), self._displacements(recv_counts)
         for q, index in enumerate(pieces_from):
-            piece = src[index]
-            send[sd[q] : sd[q] + send_counts[q]].reshape(piece.shape)[...] = piece
+            if q != me:
+                piece = src[index]
+                send[sd[q] : sd[q] + send_counts[q]].reshape(piece.shape)[...] = piece
         kind = MPI.DOUBLE if src.dtype == np.float64 else MPI.C_DOUBLE_COMPLEX
-        self.comm.Alltoallv([send, (send_counts, sd), kind], [recv, (recv_counts, rd), kind])
+        request = self.comm.Ialltoallv(
+            [send, (send_counts, sd), kind], [recv, (recv_counts, rd), kind]
+        )
+        dst[pieces_to[me]] = src[pieces_from[me]]  # while the others' pieces travel
+        request.Wait()
         for q, index in enumerate(pieces_to):
-            view = dst[index]
-            view[...] = recv[rd[q] : rd[q] + recv_counts[q]].reshape(view.shape)
+            if q != me:
+                view = dst[index]
+                view[...] = recv[rd[q] : rd[q] + recv_counts[q]].reshape(view.shape)
+        self.bytes_sent += int(send_counts.sum()) * src.itemsize
+        self.seconds += time.perf_counter() - t0
         return dst
 
     def forward(self, a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """``a`` (``shape_in``) in the second orientation (``shape_out``)."""
+        """``a`` (``shape_in``) in the second orientation (``shape_out``); on one rank
+        ``a`` itself (or copied into ``out``)."""
+        if self.comm.Get_size() == 1:
+            return a if out is None else np.copyto(out, a) or out
         if out is None:
             out = np.empty(self.shape_out, a.dtype)
         send = [_index(self.split, lo, lo + n) for lo, n in self.b_blocks]
@@ -93,7 +124,10 @@ class Transpose:
         return self._exchange(a, out, send, recv, self._send, self._recv)
 
     def backward(self, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """``b`` (``shape_out``) back in the first orientation (``shape_in``)."""
+        """``b`` (``shape_out``) back in the first orientation (``shape_in``); on one rank
+        ``b`` itself (or copied into ``out``)."""
+        if self.comm.Get_size() == 1:
+            return b if out is None else np.copyto(out, b) or out
         if out is None:
             out = np.empty(self.shape_in, b.dtype)
         send = [_index(self.whole, lo, lo + n) for lo, n in self.a_blocks]

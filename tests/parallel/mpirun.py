@@ -12,9 +12,13 @@ from pathlib import Path
 MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
 
 
+def mpiexec(ranks: int, *command) -> subprocess.CompletedProcess:
+    """``mpiexec -n ranks command`` with one numba thread per rank."""
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    cmd = [MPIEXEC, "-n", str(ranks), *map(str, command)]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+
+
 def mpirun(script: str, ranks: int, *args) -> subprocess.CompletedProcess:
     """``mpiexec -n ranks python script args`` (the script beside this file)."""
-    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    path = Path(__file__).with_name(script)
-    cmd = [MPIEXEC, "-n", str(ranks), sys.executable, str(path), *map(str, args)]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    return mpiexec(ranks, sys.executable, Path(__file__).with_name(script), *args)

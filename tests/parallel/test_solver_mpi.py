@@ -6,11 +6,13 @@ from one run to the next on the same process grid. 3 x 1 with ``pytest -m slow``
 
 from __future__ import annotations
 
+import sys
+
 import pytest
 
 pytest.importorskip("mpi4py")
 
-from tests.parallel.mpirun import MPIEXEC, mpirun
+from tests.parallel.mpirun import MPIEXEC, mpiexec, mpirun
 
 pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec")
 
@@ -33,3 +35,19 @@ def test_the_flow_on_ranks_is_the_flow_on_one_process(px, pz):
     done = mpirun("flow_check.py", px * pz, px, pz, 200)
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"ok {px}x{pz}" in done.stdout
+
+
+def test_bench_fluid_under_mpiexec_reports_once_for_all_ranks():
+    import json
+    import shutil
+    from pathlib import Path
+
+    saltate = shutil.which("saltate", path=str(Path(sys.executable).parent))
+    done = mpiexec(2, saltate, "bench", "fluid", "--grid", "16x8x8", "--steps", "1", "--json")
+    assert done.returncode == 0, done.stdout + done.stderr
+    res = json.loads(done.stdout)  # one object: rank 0 alone prints (two would not parse)
+    assert res["ranks"] == 2 and tuple(res["process_grid"]) == (2, 1)
+    assert res["ns_per_cell_step"] > 0 and res["halo_bytes_per_step"] > 0
+    # one AB2 pressure solve: on 2 x 1 ranks the z transposes are no-ops and the x ones
+    # (4 of them) send the other rank half of my block of the z modes, complex
+    assert res["transpose_bytes_per_step"] == 4 * 8 * 4 * (8 // 2 + 1) * 16
