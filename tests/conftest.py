@@ -9,6 +9,17 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 CASES = ROOT / "cases"
 
+
+def pytest_collection_modifyitems(session, config, items):
+    """Run the MPI tests (``tests/parallel``) last. Their ranks are other processes that
+    load this process's compiled kernels from numba's cache if it wrote them first; run
+    first, they write kernels that this process then loads instead of compiling, and the
+    machine-code test must compile those again to read them (cached code cannot be
+    inspected): some 40 s of a cold run."""
+    parallel = ROOT / "tests" / "parallel"
+    items.sort(key=lambda item: Path(str(item.fspath)).is_relative_to(parallel))
+
+
 # A small valid channel with two inline spheres; tests alter it by text replacement.
 BASE_CASE = """\
 [case]

@@ -132,7 +132,9 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
-def write_checkpoint(directory: Path, step: int, groups: Groups, meta: dict) -> Path:
+def write_checkpoint(
+    directory: Path, step: int, groups: Groups, meta: dict, name: str | None = None
+) -> Path:
     """Write the checkpoint of ``step`` atomically and return its path.
 
     Parameters
@@ -147,6 +149,9 @@ def write_checkpoint(directory: Path, step: int, groups: Groups, meta: dict) -> 
     meta : dict
         Anything JSON can hold (stored as JSON text: tuples come back as lists, keys as
         strings; floats, NaN and infinities exactly).
+    name : str, optional
+        The file name (default :func:`checkpoint_name` of ``step``; a distributed run's
+        shards have their own, :mod:`saltation_cli.parallel.shards`).
 
     Returns
     -------
@@ -170,7 +175,7 @@ def write_checkpoint(directory: Path, step: int, groups: Groups, meta: dict) -> 
     meta_json = _meta_json(meta)
     checksum = content_sha256(data, meta_json)
     directory.mkdir(parents=True, exist_ok=True)
-    path = directory / checkpoint_name(int(step))
+    path = directory / (checkpoint_name(int(step)) if name is None else name)
     tmp = _tmp(path)
     try:
         with h5py.File(tmp, "w") as f:
