@@ -175,10 +175,12 @@ class Domain:
     # combined there in a fixed way, so every rank gets the same value and the same
     # process grid the same value each run. On one process the value itself.
     def max_over_ranks(self, value: float) -> float:
-        """The largest of every rank's ``value``."""
+        """The largest of every rank's ``value``; NaN if any rank's is NaN (a blow-up on
+        one rank must stop all: Python's ``max`` would drop a NaN that is not first)."""
         if self.comm is None:
             return value
-        return max(self.comm.allgather(value))
+        values = self.comm.allgather(value)
+        return float("nan") if any(v != v for v in values) else max(values)
 
     def sum_over_ranks(self, value: float) -> float:
         """The sum of every rank's ``value``, correctly rounded (``math.fsum``: it does not

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 
 import pytest
 from typer.testing import CliRunner
@@ -129,3 +130,26 @@ def test_one_process_never_imports_mpi():
 
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.stdout.strip() == "ok", done.stderr
+
+
+class _Ranks:
+    """A stand-in communicator whose ranks hold ``values`` (allgather only)."""
+
+    def __init__(self, values):
+        self.values = values
+
+    def allgather(self, value):
+        return list(self.values)
+
+
+@pytest.mark.parametrize("values", [[float("nan"), 1.0, 2.0], [1.0, float("nan"), 2.0]])
+def test_a_nan_on_any_rank_reaches_every_rank(values):
+    from saltation_cli.domain import Domain
+    from saltation_cli.grid import PERIODIC, StaggeredGrid
+
+    grid = StaggeredGrid((4, 4, 4), (1.0, 1.0, 1.0), (PERIODIC,) * 6)
+    dom = Domain(grid, comm=_Ranks(values))
+    assert math.isnan(dom.max_over_ranks(1.0))  # a blow-up on one rank stops all
+    assert math.isnan(dom.sum_over_ranks(1.0))
+    assert Domain(grid, comm=_Ranks([1.0, 3.0, 2.0])).max_over_ranks(1.0) == 3.0
+    assert Domain(grid, comm=_Ranks([0.1] * 10)).sum_over_ranks(0.1) == 1.0  # fsum: exact
