@@ -62,20 +62,13 @@ def run_fluid_bench(
     import numba
 
     numba.set_num_threads(threads)
-    faces = (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
-    lengths = (2.0 * np.pi, 2.0, np.pi)
+    faces, lengths = CHANNEL_FACES, CHANNEL_LENGTHS
     tiny, tiny_state = _setup(StaggeredGrid((16, 8, 8), lengths, faces), scheme, threads)
     tiny.step(tiny_state, 1e-3)  # compiles every kernel: what stays is the fixed runtime
     runtime = peak_rss_bytes()
     grid = StaggeredGrid(tuple(cells), lengths, faces)
     solver, state = _setup(grid, scheme, threads)
-    yc = grid.centres(1)
-    state.vel[0] = (1.5 * yc * (2.0 - yc))[None, :, None]
-    noise = np.random.default_rng(0)
-    for c in range(3):  # component by component: no full-size temporaries
-        state.vel[c] += 0.05 * noise.standard_normal(grid.shape)
-    solver.project(state.vel, 1.0)
-    dt = 0.2 * min(grid.spacing)
+    dt = perturbed_channel(solver, state, np.random.default_rng(0))
 
     solver.step(state, dt)  # compile and warm up
     best = _time(lambda: solver.step(state, dt), steps, rounds=repeats)
@@ -104,6 +97,23 @@ def run_fluid_bench(
         floor_ns_per_cell_step=floor_ns_per_cell(floor_bytes, machine["triad_gb_s"]),
         machine=machine,
     )
+
+
+#: The bench's closed channel: periodic x and z, no-slip walls in y.
+CHANNEL_FACES = (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
+CHANNEL_LENGTHS = (2.0 * np.pi, 2.0, np.pi)
+
+
+def perturbed_channel(solver, state, rng) -> float:
+    """Start ``state`` (on the solver's domain, any block of the channel) from the
+    laminar profile with 5 % random perturbations, projected; return the bench's dt."""
+    dom = solver.domain
+    yc = dom.centres(1)
+    state.vel[0] = (1.5 * yc * (2.0 - yc))[None, :, None]
+    for c in range(3):  # component by component: no full-size temporaries
+        state.vel[c] += 0.05 * rng.standard_normal(dom.shape)
+    solver.project(state.vel, 1.0)
+    return 0.2 * min(dom.spacing)
 
 
 def _setup(grid: StaggeredGrid, scheme: str, threads: int):

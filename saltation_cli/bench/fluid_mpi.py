@@ -1,6 +1,7 @@
 """``mpiexec -n N saltate bench fluid``: the single-phase step on N ranks.
 
-The closed channel of :mod:`saltation_cli.bench.fluid` on the default process grid
+The closed channel of :mod:`saltation_cli.bench.fluid` (its
+:func:`~saltation_cli.bench.fluid.perturbed_channel` start) on the default process grid
 (:func:`~saltation_cli.parallel.decomposition.process_grid`), each rank on its block with
 the distributed halo and pressure solver. A step is timed between barriers (the slowest
 rank's time is the step's); beside it, per step and rank, the time in halo exchanges and
@@ -15,7 +16,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from saltation_cli.grid import NO_SLIP, PERIODIC, StaggeredGrid
+from saltation_cli.bench.fluid import CHANNEL_FACES, CHANNEL_LENGTHS, perturbed_channel
+from saltation_cli.grid import StaggeredGrid
 
 
 @dataclass
@@ -56,21 +58,15 @@ def run_distributed_fluid_bench(
 
     numba.set_num_threads(threads)
     comm = MPI.COMM_WORLD
-    faces = (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
-    grid = StaggeredGrid(tuple(cells), (2.0 * np.pi, 2.0, np.pi), faces)
+    grid = StaggeredGrid(tuple(cells), CHANNEL_LENGTHS, CHANNEL_FACES)
     d = process_grid(grid.cells, comm.Get_size())
     d.check(1)
     dom = rank_domain(grid, d, comm, 1)
     parts = solver_parts(dom, d, workers=threads)
     solver = FluidSolver(dom, 1.0 / 3000.0, body_force=(1.0e-3, 0.0, 0.0), scheme=scheme, **parts)
     state = FlowState.zeros(dom)
-    yc = dom.centres(1)
-    state.vel[0] = (1.5 * yc * (2.0 - yc))[None, :, None]
     noise = np.random.default_rng(comm.Get_rank())
-    for c in range(3):
-        state.vel[c] += 0.05 * noise.standard_normal(dom.shape)
-    solver.project(state.vel, 1.0)
-    dt = 0.2 * min(grid.spacing)
+    dt = perturbed_channel(solver, state, noise)
     solver.step(state, dt)  # compile and warm up
     counters = (parts["halo"], *parts["pressure"].transposes)
 
@@ -78,7 +74,6 @@ def run_distributed_fluid_bench(
     for _ in range(repeats):
         for c in counters:
             c.seconds, c.bytes_sent = 0.0, 0
-        solve = 0.0
         comm.Barrier()
         t0 = time.perf_counter()
         for _ in range(steps):

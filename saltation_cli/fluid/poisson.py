@@ -91,6 +91,54 @@ def laplacian_reference(phi: np.ndarray, spacing, periodic) -> np.ndarray:
     return out
 
 
+def modified_wavenumbers(n: int, d: float, periodic: bool, count: int) -> np.ndarray:
+    """The first ``count`` eigenvalues of the 1-D operator of an axis of ``n`` cells of
+    size ``d``: ``-(2 - 2 cos(2 pi k / n)) / d^2`` (periodic) or with ``pi k / n`` (a wall
+    pair), the zero mode exactly 0 (see :class:`PoissonSolver`)."""
+    k = np.arange(count, dtype=np.float64)
+    theta = (2.0 * np.pi if periodic else np.pi) * k / n
+    lam = -(2.0 - 2.0 * np.cos(theta)) / d**2
+    lam[0] = 0.0  # exact zero mode
+    return lam
+
+
+def neumann_line_pivots(other: np.ndarray, n: int, d2: float, zero_mode: bool) -> np.ndarray:
+    """Thomas pivots of the wall-axis lines (shape (na, n, nb)) of the transformed modes
+    whose other axes' eigenvalues are ``other`` (na, 1, nb), scaled by ``d2`` = d^2; with
+    ``zero_mode`` the line [0, :, 0] is the zero mode, made regular by a Dirichlet last
+    row (see :class:`PoissonSolver`)."""
+    na, _, nb = other.shape
+    diag = np.full((na, n, nb), -2.0) + d2 * other
+    diag[:, 0, :] += 1.0
+    diag[:, n - 1, :] += 1.0
+    if zero_mode:
+        diag[0, n - 1, 0] -= 2.0  # zero mode: Dirichlet last row makes it regular
+    return unit_tridiagonal_factor(diag)
+
+
+def line_chunk(na: int, nb: int) -> int:
+    """The b-range chunk of the tridiagonal kernel: with few outer lines, split the
+    contiguous b range so both threads get work."""
+    return nb if na >= 16 else max(1, -(-nb // 16))
+
+
+def solve_neumann_lines(lines, pivots, scale, chunk, workers: int, zero_mode: bool) -> None:
+    """The Thomas sweeps of ``lines`` (na, n, nb) in place on ``workers`` threads; with
+    ``zero_mode`` the zero-mode line [0, :, 0] has its mean removed before (compatibility)
+    and after (the zero-mean solution)."""
+    zero_line = lines[0, :, 0] if zero_mode else None
+    if zero_line is not None:
+        zero_line -= zero_line.mean()  # compatibility: remove mean(rhs)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(min(workers, numba.config.NUMBA_NUM_THREADS))
+    try:
+        unit_tridiagonal_solve(lines, pivots, scale, chunk)
+    finally:
+        numba.set_num_threads(threads)
+    if zero_line is not None:
+        zero_line -= zero_line.mean()  # zero-mean solution
+
+
 class PoissonSolver:
     r"""Direct solver of the MAC-grid pressure Poisson equation ``L phi = rhs``.
 
@@ -234,11 +282,9 @@ class PoissonSolver:
             if a == self.tridiagonal_axis:
                 eigenvalues.append(None)
                 continue
-            n, d = self.cells[a], self.spacing[a]
-            k = np.arange(self.spectral_shape[a], dtype=np.float64)
-            theta = (2.0 * np.pi if self.periodic[a] else np.pi) * k / n
-            lam = -(2.0 - 2.0 * np.cos(theta)) / d**2
-            lam[0] = 0.0  # exact zero mode
+            lam = modified_wavenumbers(
+                self.cells[a], self.spacing[a], self.periodic[a], self.spectral_shape[a]
+            )
             bshape = [1, 1, 1]
             bshape[a] = lam.size
             eigenvalues.append(lam.reshape(bshape))
@@ -266,14 +312,9 @@ class PoissonSolver:
             d2 = self.spacing[t] ** 2
             # sigma does not depend on the tridiagonal axis; take its j = 0 slice.
             other = np.take(sigma, [0], axis=t).reshape(na, 1, nb)
-            diag = np.full((na, n, nb), -2.0) + d2 * other
-            diag[:, 0, :] += 1.0
-            diag[:, n - 1, :] += 1.0
-            diag[0, n - 1, 0] -= 2.0  # zero mode: Dirichlet last row makes it regular
-            self._pivots = unit_tridiagonal_factor(diag)
+            self._pivots = neumann_line_pivots(other, n, d2, zero_mode=True)
             self._scale = d2
-            # Few outer lines: split the contiguous b range so both threads get work.
-            self._chunk = nb if na >= 16 else max(1, -(-nb // 16))
+            self._chunk = line_chunk(na, nb)
 
     # -- transforms (separate methods so a benchmark can swap the FFT library) ----------
 
@@ -308,15 +349,7 @@ class PoissonSolver:
         if not spec.flags.c_contiguous:
             spec = np.ascontiguousarray(spec)
         lines = spec.reshape(self._lines)
-        zero_line = lines[0, :, 0]
-        zero_line -= zero_line.mean()  # compatibility: remove mean(rhs)
-        threads = numba.get_num_threads()
-        numba.set_num_threads(min(self.workers, numba.config.NUMBA_NUM_THREADS))
-        try:
-            unit_tridiagonal_solve(lines, self._pivots, self._scale, self._chunk)
-        finally:
-            numba.set_num_threads(threads)
-        zero_line -= zero_line.mean()  # zero-mean solution
+        solve_neumann_lines(lines, self._pivots, self._scale, self._chunk, self.workers, True)
         return spec
 
     def solve(self, rhs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:

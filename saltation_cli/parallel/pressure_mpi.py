@@ -23,22 +23,17 @@ a row or a column of the process grid, 8 per solve).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import scipy.fft
 
-from saltation_cli.kernels.tridiagonal import unit_tridiagonal_factor, unit_tridiagonal_solve
+from saltation_cli.fluid.poisson import (
+    line_chunk,
+    modified_wavenumbers,
+    neumann_line_pivots,
+    solve_neumann_lines,
+)
 from saltation_cli.parallel.decomposition import Decomposition, split
 from saltation_cli.parallel.transpose import Transpose
-
-
-def _eigenvalues(n: int, d: float, periodic: bool, count: int | None = None) -> np.ndarray:
-    """The modified wavenumbers of one axis (as the one-process solver forms them)."""
-    k = np.arange(n if count is None else count, dtype=np.float64)
-    theta = (2.0 * np.pi if periodic else np.pi) * k / n
-    lam = -(2.0 - 2.0 * np.cos(theta)) / d**2
-    lam[0] = 0.0
-    return lam
 
 
 class DistributedPoissonSolver:
@@ -97,26 +92,22 @@ class DistributedPoissonSolver:
         # eigenvalues of my modes (kx block of x cells, kz block of the z modes), summed in
         # the one-process solver's order: x, (y,) z
         hx, hy, hz = self.spacing
-        lam_x = _eigenvalues(nx, hx, True)[offset[0] : offset[0] + lx].reshape(-1, 1, 1)
-        lam_z = _eigenvalues(nz, hz, True, nzh)[kz_lo : kz_lo + mz].reshape(1, 1, -1)
+        lam_x = modified_wavenumbers(nx, hx, True, nx)[offset[0] : offset[0] + lx]
+        lam_x = lam_x.reshape(-1, 1, 1)
+        lam_z = modified_wavenumbers(nz, hz, True, nzh)[kz_lo : kz_lo + mz].reshape(1, 1, -1)
         shape = (lx, ny, mz)
         self.has_zero_mode = offset[0] == 0 and kz_lo == 0
         sigma = np.zeros(shape)
         sigma = sigma + lam_x
         if not self.y_tridiagonal:
-            lam_y = _eigenvalues(ny, hy, self.periodic[1]).reshape(1, -1, 1)
+            lam_y = modified_wavenumbers(ny, hy, self.periodic[1], ny).reshape(1, -1, 1)
             sigma = sigma + lam_y
         sigma = np.broadcast_to(sigma + lam_z, shape)
         if self.y_tridiagonal:
             d2 = hy**2
-            diag = np.full(shape, -2.0) + d2 * sigma[:, :1, :]
-            diag[:, 0, :] += 1.0
-            diag[:, ny - 1, :] += 1.0
-            if self.has_zero_mode:
-                diag[0, ny - 1, 0] -= 2.0  # zero mode: Dirichlet last row makes it regular
-            self._pivots = unit_tridiagonal_factor(diag)
+            self._pivots = neumann_line_pivots(sigma[:, :1, :], ny, d2, self.has_zero_mode)
             self._scale = d2
-            self._chunk = mz if lx >= 16 else max(1, -(-mz // 16))
+            self._chunk = line_chunk(lx, mz)
             self._inv_eig = None
         else:
             with np.errstate(divide="ignore"):
@@ -144,17 +135,9 @@ class DistributedPoissonSolver:
         if spec.size == 0:
             return spec
         spec = np.ascontiguousarray(spec)  # the sweeps run on the array's memory order
-        zero_line = spec[0, :, 0] if self.has_zero_mode else None
-        if zero_line is not None:
-            zero_line -= zero_line.mean()  # compatibility: remove mean(rhs)
-        threads = numba.get_num_threads()
-        numba.set_num_threads(min(self.workers, numba.config.NUMBA_NUM_THREADS))
-        try:
-            unit_tridiagonal_solve(spec, self._pivots, self._scale, self._chunk)
-        finally:
-            numba.set_num_threads(threads)
-        if zero_line is not None:
-            zero_line -= zero_line.mean()  # zero-mean solution
+        solve_neumann_lines(
+            spec, self._pivots, self._scale, self._chunk, self.workers, self.has_zero_mode
+        )
         return spec
 
     def solve(self, rhs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:

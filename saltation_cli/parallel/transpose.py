@@ -65,11 +65,15 @@ class Transpose:
         na, nb = self.shape_in[whole], self.b_blocks[me][1]
         self._send = np.array([na * b[1] * rest_in for b in self.b_blocks], np.int64)
         self._recv = np.array([a[1] * nb * rest_in for a in self.a_blocks], np.int64)
+        self._send[me] = self._recv[me] = 0  # my own piece is copied, not sent
         #: what the transposes cost so far (packing included) and what they sent to
         #: other ranks, for the benchmarks
         self.seconds = 0.0
         self.bytes_sent = 0
         self._kept: dict = {}
+        # the pieces, as index tuples: of ``split`` (before) and of ``whole`` (after)
+        self._split_pieces = [_index(split_axis, lo, lo + n) for lo, n in self.b_blocks]
+        self._whole_pieces = [_index(whole, lo, lo + n) for lo, n in self.a_blocks]
 
     def _buffers(self, dtype, n_send: int, n_recv: int):
         """Send and receive buffers kept from call to call (fresh ones of several MiB
@@ -90,8 +94,6 @@ class Transpose:
 
         t0 = time.perf_counter()
         me = self.comm.Get_rank()
-        send_counts, recv_counts = send_counts.copy(), recv_counts.copy()
-        send_counts[me] = recv_counts[me] = 0
         send, recv = self._buffers(src.dtype, int(send_counts.sum()), int(recv_counts.sum()))
         sd, rd = self._displacements(send_counts), self._displacements(recv_counts)
         for q, index in enumerate(pieces_from):
@@ -115,21 +117,18 @@ class Transpose:
     def forward(self, a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """``a`` (``shape_in``) in the second orientation (``shape_out``); on one rank
         ``a`` itself (or copied into ``out``)."""
-        if self.comm.Get_size() == 1:
-            return a if out is None else np.copyto(out, a) or out
-        if out is None:
-            out = np.empty(self.shape_out, a.dtype)
-        send = [_index(self.split, lo, lo + n) for lo, n in self.b_blocks]
-        recv = [_index(self.whole, lo, lo + n) for lo, n in self.a_blocks]
-        return self._exchange(a, out, send, recv, self._send, self._recv)
+        return self._move(a, out, self.shape_out, self._split_pieces, self._whole_pieces,
+                          self._send, self._recv)  # fmt: skip
 
     def backward(self, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """``b`` (``shape_out``) back in the first orientation (``shape_in``); on one rank
         ``b`` itself (or copied into ``out``)."""
+        return self._move(b, out, self.shape_in, self._whole_pieces, self._split_pieces,
+                          self._recv, self._send)  # fmt: skip
+
+    def _move(self, src, out, shape, pieces_from, pieces_to, send_counts, recv_counts):
         if self.comm.Get_size() == 1:
-            return b if out is None else np.copyto(out, b) or out
+            return src if out is None else np.copyto(out, src) or out
         if out is None:
-            out = np.empty(self.shape_in, b.dtype)
-        send = [_index(self.whole, lo, lo + n) for lo, n in self.a_blocks]
-        recv = [_index(self.split, lo, lo + n) for lo, n in self.b_blocks]
-        return self._exchange(b, out, send, recv, self._recv, self._send)
+            out = np.empty(shape, src.dtype)
+        return self._exchange(src, out, pieces_from, pieces_to, send_counts, recv_counts)

@@ -53,6 +53,13 @@ def initial(grid: StaggeredGrid, amplitude: float, g: int) -> FlowState:
     return state
 
 
+def stored_window(dom: Domain) -> tuple[slice, ...]:
+    """The slices of a one-process field (same ghost width) that a rank's stored block,
+    ghosts included, stands for."""
+    o, n, g = dom.offset, dom.local_cells, dom.ghosts
+    return tuple(slice(o[a], o[a] + n[a] + 2 * g) for a in range(3))
+
+
 def advance(solver: FluidSolver, state: FlowState, steps: int) -> FlowState:
     for _ in range(steps):
         solver.step(state, solver.stable_dt(state.vel, 0.3, 0.4))
@@ -89,8 +96,7 @@ def main(px: int, pz: int, les_steps: int) -> int:
         for _ in range(2):
             dom = rank_domain(grid, d, comm, g)
             mine = FlowState.zeros(dom)
-            o, n = dom.offset, dom.local_cells
-            window = tuple(slice(o[a], o[a] + n[a] + 2 * g) for a in range(3))
+            window = stored_window(dom)
             mine.vel[...] = initial(grid, amp, g).vel[(slice(None), *window)]
             solver = FluidSolver(dom, **kw, **solver_parts(dom, d))
             results.append(advance(solver, mine, steps))

@@ -12,7 +12,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from flow_check import advance, cases, initial, wait  # beside this script (on sys.path)
+from flow_check import (
+    advance,
+    cases,
+    initial,
+    stored_window,
+    wait,
+)  # beside this script (on sys.path)
 from mpi4py import MPI
 from rank_report import report, run
 
@@ -40,8 +46,7 @@ def main(px: int, pz: int, mode: str, directory: str) -> int:
     failures = []
     if mode == "write":
         solver, state = rank_run(grid, kw, d, comm)
-        o, n = solver.domain.offset, solver.domain.local_cells
-        window = tuple(slice(o[a], o[a] + n[a] + 2 * G) for a in range(3))
+        window = stored_window(solver.domain)
         state.vel[...] = initial(grid, amp, G).vel[(slice(None), *window)]
         advance(solver, state, 30)
         index = save_flow(Path(directory), solver, state, d.grid)
@@ -64,8 +69,7 @@ def main(px: int, pz: int, mode: str, directory: str) -> int:
     restore_flow(Path(directory) / index_name(30), solver, state)
     advance(solver, state, 30)
     dom = solver.domain
-    o, n = dom.offset, dom.local_cells
-    window = tuple(slice(o[a], o[a] + n[a] + 2 * G) for a in range(3))
+    window = stored_window(dom)
     inner = (slice(None), *dom.interior)
     want = serial.vel[(slice(None), *window)]
     diff = float(np.abs(state.vel[inner] - want[inner]).max())

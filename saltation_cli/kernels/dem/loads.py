@@ -137,12 +137,13 @@ def _partner(i, p, npair, ri, pos, radius, nbr, origin, offset, lengths, walls):
 @njit(cache=True)
 def _sphere_loads(
     i, pos, vel, omega, radius, mass, fixed, nbr, nbr_count, origin, offset, lengths, walls,
-    cp, dt, old_partner, old_spring, new_partner, new_spring, force, torque,
+    cp, far, dt, old_partner, old_spring, new_partner, new_spring, force, torque,
 ):  # fmt: skip
     """Contact (and lubrication) force and torque on sphere i, its new history; returns
-    1 if its history slots overflowed. One compiled function that the parallel loop of
-    :func:`contact_loads` calls (inlined there it took numba's parallel lowering some 25 s
-    to compile on a first run)."""
+    1 if its history slots overflowed. A listed pair whose squared distance exceeds
+    ``far (r_i + r_j)^2`` is neither in contact nor near it (:func:`contact_loads`).
+    One compiled function that the parallel loop of :func:`contact_loads` calls (inlined
+    there it took numba's parallel lowering some 25 s to compile on a first run)."""
     slots = new_partner.shape[1]
     for k in range(slots):  # empty slots hold zero springs (checkpoints compare exactly)
         new_partner[i, k] = EMPTY
@@ -158,10 +159,6 @@ def _sphere_loads(
     lub_mu, lub_eps_in, lub_eps_out = cp.lub_mu, cp.lub_eps_in, cp.lub_eps_out
     lub_compliance = cp.lub_compliance
     ri = radius[i]
-    # a pair is "far" beyond (1 + eps_out)(r_i + r_j) (r_lub <= r_i + r_j): the margin
-    # 1e-6 keeps every pair that the exact tests below could take
-    far = (1.0 + max(lub_eps_out, 0.0) if lub_mu > 0.0 else 1.0) * (1.0 + 1e-6)
-    far *= far
     k = 0
     hint = 0  # where the search for the next contact's old spring starts
     npair = nbr_count[i]
@@ -248,12 +245,16 @@ def contact_loads(
     """
     n = pos.shape[0]
     overflow = np.zeros(n, np.int64)
+    # a pair is "far" beyond (1 + eps_out)(r_i + r_j) (r_lub <= r_i + r_j): the margin
+    # 1e-6 keeps every pair that the exact tests could take
+    far = (1.0 + max(cp.lub_eps_out, 0.0) if cp.lub_mu > 0.0 else 1.0) * (1.0 + 1e-6)
+    far *= far
     for i in prange(n):
         # int64(i): the parallel lowering types i as uint64, the typing pass as int64, and
         # a call with both would compile _sphere_loads twice
         overflow[i] = _sphere_loads(
             np.int64(i), pos, vel, omega, radius, mass, fixed, nbr, nbr_count, origin, offset,
-            lengths, walls, cp, dt, old_partner, old_spring, new_partner, new_spring, force,
+            lengths, walls, cp, far, dt, old_partner, old_spring, new_partner, new_spring, force,
             torque,
         )  # fmt: skip
     return overflow.sum()
