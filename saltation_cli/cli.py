@@ -72,34 +72,16 @@ def _bad_case(exc: CaseError, as_json: bool, path: Path | None) -> None:
     raise typer.Exit(EXIT_BAD_INPUT)
 
 
-def _not_launched_on_ranks(command: str) -> None:
-    """Refuse (exit 2, before anything is written) ``saltate run|restart`` started by
-    mpiexec on more than one rank: every rank would run the whole case into the same run
-    directory. The flow solver runs on ranks (``mpiexec -n N saltate bench fluid``); the
-    pipeline does not yet."""
-    from saltation_cli.parallel.launch import launched_rank, launched_ranks
-
-    ranks = launched_ranks()
-    if ranks > 1:
-        if launched_rank() == 0:
-            console.err.print(
-                f"[bold red]error[/]: `saltate {command}` started on {ranks} ranks: runs are one"
-                " process for now (`saltate validate --ranks N` plans a distributed run,"
-                " `mpiexec -n N saltate bench fluid` measures one)"
-            )
-        raise typer.Exit(EXIT_BAD_INPUT)
-
-
 def _one_process(rc, path: Path) -> None:
-    """Refuse (exit 2) a ``[run] decomposition`` of more than one rank: runs are one
-    process until the flow solver is distributed (``validate --ranks`` plans them)."""
+    """Refuse (exit 2) a ``[run] decomposition`` of more than one rank in a run started
+    without mpiexec (one process)."""
     from saltation_cli.config.problems import Problem
 
     grid = rc.case.run.decomposition
     if grid is not None and grid[0] * grid[1] != 1:
         reason = (
-            f"[{grid[0]}, {grid[1]}] is {grid[0] * grid[1]} ranks, but this run is one process"
-            " (distributed runs are not available yet; `saltate validate --ranks N` plans one)"
+            f"[{grid[0]}, {grid[1]}] is {grid[0] * grid[1]} ranks, but this run is one process;"
+            f" start it with mpiexec -n {grid[0] * grid[1]} saltate run"
         )
         _bad_case(CaseError([Problem("run.decomposition", reason)]), False, path)
 
@@ -179,8 +161,17 @@ def run(
         typer.Option("--threads", help="threads (default: the case's run.threads; 0 all)"),
     ] = None,
 ) -> None:
-    """Run a case through its phases (the embedded demo case without an argument)."""
-    _not_launched_on_ranks("run")
+    """Run a case through its phases (the embedded demo case without an argument).
+
+    Under ``mpiexec -n N`` the flow runs on N ranks (single-phase cases; the process grid
+    is ``[run] decomposition`` or automatic)."""
+    from saltation_cli.parallel.launch import launched_ranks
+
+    if launched_ranks() > 1:
+        from saltation_cli.cli_ranks import run_on_ranks
+
+        run_on_ranks(case, output, threads)
+        return
     from saltation_cli.config.resolve import load_case
     from saltation_cli.embedded import default_case
     from saltation_cli.io.run_directory import RunDirectoryError, default_run_dir
@@ -221,10 +212,12 @@ def _set_threads(requested: int) -> int:
     return n
 
 
-def _run_into(rc, case_path: Path, target: Path, threads: int) -> None:
+def new_run_directory(rc, case_path: Path, target: Path, threads: int):
+    """The run directory of a new run of ``rc`` (RunDirectoryError if ``target`` holds
+    one)."""
     from saltation_cli.io.run_directory import RunDirectory, physics_hash
 
-    run_dir = RunDirectory.create(
+    return RunDirectory.create(
         target,
         case_path.read_text(encoding="utf-8"),
         rc.case.case.name,
@@ -232,37 +225,48 @@ def _run_into(rc, case_path: Path, target: Path, threads: int) -> None:
         case_physics=physics_hash(rc.case),
         case_dir=case_path.resolve().parent,
     )
+
+
+def _run_into(rc, case_path: Path, target: Path, threads: int) -> None:
+    run_dir = new_run_directory(rc, case_path, target, threads)
     console.err.print(f"saltate run: case '{rc.case.case.name}' into {run_dir.path}")
     _drive(rc, run_dir, threads, None)
 
 
-def _drive(rc, run_dir, threads: int, resume, locked: bool = False) -> None:
+def _drive(rc, run_dir, threads: int, resume, locked: bool = False, comm=None) -> None:
     """Run (or continue) the pipeline (:func:`saltation_cli.phases.session.drive`) and say
     how it ended: interrupted (exit 130/143, a checkpoint written), failed (exit 1, the
-    last checkpoint kept) or finished."""
+    last checkpoint kept) or finished. On the ranks of ``comm`` rank 0 alone prints; every
+    rank exits alike."""
     from saltation_cli.phases.session import drive
 
-    progress = console.run_progress(rc.scales.big_t)
+    root = comm is None or comm.Get_rank() == 0
+    progress = console.run_progress(rc.scales.big_t) if root else None
+    compiling = progress.compiling if progress is not None else None
     try:
-        outcome = drive(rc, run_dir, threads, resume, progress, progress.compiling, locked=locked)
+        outcome = drive(rc, run_dir, threads, resume, progress, compiling, locked=locked, comm=comm)
     finally:
-        progress.close()
+        if progress is not None:
+            progress.close()
     if outcome.status == "interrupted":
-        console.err.print(
-            f"[yellow]interrupted[/]: checkpoint {outcome.checkpoint.name} written;"
-            f" continue with: saltate restart {run_dir.path}"
-        )
+        if root:
+            console.err.print(
+                f"[yellow]interrupted[/]: checkpoint {outcome.checkpoint.name} written;"
+                f" continue with: saltate restart {run_dir.path}"
+            )
         raise typer.Exit(128 + outcome.signum)
     if outcome.status == "failed":
         last = outcome.last_checkpoint
         kept = f"; the last good checkpoint is {last}" if last else ""
-        console.err.print(f"[bold red]run failed[/]: {outcome.failure}{kept}")
+        if root:
+            console.err.print(f"[bold red]run failed[/]: {outcome.failure}{kept}")
         raise typer.Exit(EXIT_FAILURE)
     compiled = outcome.compile_seconds
     note = ""
     if compiled >= 1.0:
         note = f" (numba kernels compiled in {compiled:.0f} s; later runs load them from the cache)"
-    console.err.print(f"[green]finished[/]: {run_dir.path}{note}")
+    if root:
+        console.err.print(f"[green]finished[/]: {run_dir.path}{note}")
 
 
 @app.command()
@@ -283,8 +287,15 @@ def restart(
         typer.Option("--threads", help="threads (default: the case's run.threads; 0 all)"),
     ] = None,
 ) -> None:
-    """Continue an interrupted run from its newest valid checkpoint."""
-    _not_launched_on_ranks("restart")
+    """Continue an interrupted run from its newest valid checkpoint (under ``mpiexec -n
+    N`` on N ranks, whatever rank count wrote it)."""
+    from saltation_cli.parallel.launch import launched_ranks
+
+    if launched_ranks() > 1:
+        from saltation_cli.cli_ranks import restart_on_ranks_cli
+
+        restart_on_ranks_cli(run_dir, from_checkpoint, allow_changes, threads)
+        return
     from saltation_cli.io.checkpoint import CheckpointError
     from saltation_cli.io.run_directory import RunDirectoryError
     from saltation_cli.phases.session import RestartRefused, restart_point

@@ -191,6 +191,18 @@ class Domain:
 
         return math.fsum(self.comm.allgather(value))
 
+    def sum_arrays_over_ranks(self, values: np.ndarray) -> np.ndarray:
+        """Every rank's ``values`` (an array, e.g. the plane sums of one statistics
+        sample) added up in the order of the ranks, on every rank: the same process grid
+        gives the same sums to the bit each run. On one process ``values`` itself."""
+        if self.comm is None:
+            return values
+        parts = self.comm.allgather(np.ascontiguousarray(values))
+        total = parts[0].copy()
+        for part in parts[1:]:
+            total += part
+        return total
+
     # -- allocation ---------------------------------------------------------------------
     def new_field(self, dtype=np.float64):
         """A zeroed cell-centred field with ghosts."""
@@ -213,21 +225,53 @@ class Domain:
     # the layout of StaggeredGrid (one ghost layer) and moved in and out here; the per-step
     # kernels work on the domain's own layout.
     def adopt(self, field):
-        """A field of the one-ghost layout (shape n + 2, or (3, ...)) in this domain's:
-        the interior copied, ghosts zero (fill them with the halo). With one ghost layer
-        ``field`` itself."""
-        if self.ghosts == 1:
+        """A field of the grid's one-ghost layout (shape N + 2 of the whole grid, or
+        (3, ...)) in this domain's: the interior of the local block copied, ghosts zero
+        (fill them with the halo). On one process with one ghost layer ``field`` itself.
+        A rank of a distributed run takes its block's window of the global field."""
+        if self.ghosts == 1 and self.is_whole_grid:
             return field
         out = self.xp.zeros((*field.shape[:-3], *self.shape), dtype=field.dtype)
-        out[(..., *self.interior)] = field[..., 1:-1, 1:-1, 1:-1]
+        window = tuple(
+            slice(1 + o, 1 + o + n) for o, n in zip(self.offset, self.local_cells, strict=True)
+        )
+        out[(..., *self.interior)] = field[(..., *window)]
         return out
 
     def one_ghost(self, field):
-        """The inverse of :meth:`adopt`: this domain's field in the one-ghost layout (the
-        interior copied, ghosts zero). With one ghost layer ``field`` itself."""
+        """The inverse of :meth:`adopt` on one process: this domain's field in the
+        one-ghost layout of its block (the interior copied, ghosts zero). With one ghost
+        layer ``field`` itself."""
         if self.ghosts == 1:
             return field
         shape = tuple(n + 2 for n in self.local_cells)
         out = self.xp.zeros((*field.shape[:-3], *shape), dtype=field.dtype)
         out[..., 1:-1, 1:-1, 1:-1] = field[(..., *self.interior)]
         return out
+
+    @property
+    def is_whole_grid(self) -> bool:
+        """Whether this block is the whole grid (one process)."""
+        return tuple(self.local_cells) == tuple(self.grid.cells)
+
+    def gather_global(self, field):
+        """The global field in the grid's one-ghost layout on every rank: every rank's
+        interior put in place, the ghosts zero (:meth:`one_ghost` on one process). For
+        one-off work on the whole grid (the LES-to-DNS refinement); it holds the whole
+        field on every rank."""
+        if self.comm is None:
+            return self.one_ghost(field)
+        pieces = self.comm.allgather((self.offset, np.ascontiguousarray(self.interior_of(field))))
+        out = self.xp.zeros((*field.shape[:-3], *(n + 2 for n in self.grid.cells)), field.dtype)
+        for offset, piece in pieces:
+            window = tuple(
+                slice(1 + o, 1 + o + n) for o, n in zip(offset, piece.shape[-3:], strict=True)
+            )
+            out[(..., *window)] = piece
+        return out
+
+
+def _one_ghost_window(offset, cells) -> tuple[slice, slice, slice]:
+    """The slices of a block (``offset``, ``cells``) in a whole-grid field of the
+    one-ghost layout."""
+    return tuple(slice(1 + o, 1 + o + n) for o, n in zip(offset, cells, strict=True))

@@ -41,6 +41,11 @@ class FluidModel:
     solver: FluidSolver
     state: FlowState
 
+    @property
+    def decomposition(self):
+        """The process grid of a distributed run (None on one process)."""
+        return getattr(self.solver.halo, "decomposition", None)
+
     def step(self, dt: float) -> None:
         """Advance by ``dt`` [s]."""
         self.solver.step(self.state, dt)
@@ -57,8 +62,14 @@ class FluidModel:
         cells: tuple[int, int, int] | None = None,
         les: bool = False,
         workers: int = 1,
+        comm=None,
     ) -> FluidModel:
-        """Grid, solver and initial state of ``rc`` on ``cells`` (the DNS grid by default)."""
+        """Grid, solver and initial state of ``rc`` on ``cells`` (the DNS grid by default).
+
+        ``comm``: the communicator of a distributed run; the model is then this rank's
+        block of the case's ``[run] decomposition`` (automatic when unset) with the
+        distributed halo and pressure solver
+        (:mod:`saltation_cli.parallel.rank_block`)."""
         case = rc.case
         names = case.domain.boundaries.names()
         grid = StaggeredGrid.from_names(cells or rc.dns_cells, case.domain.lengths, names)
@@ -69,8 +80,17 @@ class FluidModel:
                 if case.les.closure == "smagorinsky"
                 else CLOSURES[str(case.les.closure)]
             )
+        domain, parts = Domain(grid, ghosts=ghost_width(rc)), {}
+        if comm is not None:
+            from saltation_cli.parallel.decomposition import decomposition_for
+            from saltation_cli.parallel.rank_block import rank_domain, solver_parts
+
+            ghosts = ghost_width(rc)
+            d = decomposition_for(grid.cells, comm.Get_size(), case.run.decomposition, ghosts)
+            domain = rank_domain(grid, d, comm, ghosts)
+            parts = solver_parts(domain, d, workers=workers)
         solver = FluidSolver(
-            Domain(grid, ghosts=ghost_width(rc)),
+            domain,
             case.fluid.kinematic_viscosity,
             body_force=case.forcing.body_force or (0.0, 0.0, 0.0),
             bulk_velocity=case.forcing.bulk_velocity,
@@ -79,6 +99,7 @@ class FluidModel:
             u_tau=rc.scales.u_tau,
             scheme=str(case.numerics.scheme),
             workers=workers,
+            **parts,
         )
         state = FlowState.zeros(solver.domain)
         state.vel[...] = initial_velocity(rc, solver)

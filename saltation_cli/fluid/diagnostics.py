@@ -33,23 +33,27 @@ class Diagnostics:
 
 def kinetic_energy(grid: StaggeredGrid | Domain, vel: np.ndarray) -> float:
     """(1/2) volume mean of |u|^2, each component summed over its own unknown faces
-    (``grid`` a grid, or the domain whose fields ``vel`` is of)."""
+    (``grid`` a grid, or the domain whose fields ``vel`` is of: a rank's block gives the
+    mean over the whole grid)."""
     total = 0.0
     for c in range(3):
         r = grid.unknown_range
         (a0, a1), (b0, b1), (c0, c1) = (r(c, 0), r(c, 1), r(c, 2))
         block = vel[c, a0:a1, b0:b1, c0:c1]
         total += float(np.einsum("ijk,ijk->", block, block))
+    if isinstance(grid, Domain) and grid.comm is not None:
+        return 0.5 * grid.sum_over_ranks(total) / grid.grid.n_cells
     return 0.5 * total / grid.n_cells
 
 
 def relative_divergence(solver: FluidSolver, vel: np.ndarray, work: np.ndarray) -> float:
     """max |div u| * dx / max |u| (0 for a fluid at rest); ``vel``'s ghosts filled,
     ``work`` a cell-centred scratch field of the solver's domain."""
-    divergence_f2c(vel, solver.inv_h, 1.0, solver.domain.ghosts, work)
-    div = solver.domain.interior_of(work)
-    umax = float(max_abs_components(vel, solver.ranges).max())
-    return 0.0 if umax == 0.0 else float(np.abs(div).max()) * min(solver.grid.spacing) / umax
+    dom = solver.domain
+    divergence_f2c(vel, solver.inv_h, 1.0, dom.ghosts, work)
+    div = dom.max_over_ranks(float(np.abs(dom.interior_of(work)).max()))
+    umax = dom.max_over_ranks(float(max_abs_components(vel, solver.ranges).max()))
+    return 0.0 if umax == 0.0 else div * min(solver.grid.spacing) / umax
 
 
 def wall_shear(grid: StaggeredGrid | Domain, vel: np.ndarray, nu: float) -> tuple[float, float]:
@@ -57,17 +61,26 @@ def wall_shear(grid: StaggeredGrid | Domain, vel: np.ndarray, nu: float) -> tupl
     ``grid`` a grid, or the domain whose fields ``vel`` is of.
 
     With the mirrored ghost, dU/dy at the wall is (u_1 - u_ghost) / dy = 2 u_1 / dy.
+    A rank's block averages over the whole wall (its plane sums added over the ranks).
     """
     dy = grid.spacing[1]
     g = grid.ghosts
     ny = grid.cells[1]
     inner_x = slice(g, grid.cells[0] + g)
     inner_z = slice(g, grid.cells[2] + g)
+    distributed = isinstance(grid, Domain) and grid.comm is not None
+
+    def plane_mean(plane: np.ndarray) -> float:
+        if not distributed:
+            return float(plane.mean())
+        nx, _, nz = grid.grid.cells
+        return grid.sum_over_ranks(float(plane.sum())) / (nx * nz)
+
     low = high = 0.0
     if grid.faces[2] == NO_SLIP:
-        low = nu * 2.0 * float(vel[0, inner_x, g, inner_z].mean()) / dy
+        low = nu * 2.0 * plane_mean(vel[0, inner_x, g, inner_z]) / dy
     if grid.faces[3] == NO_SLIP:
-        high = nu * 2.0 * float(vel[0, inner_x, ny + g - 1, inner_z].mean()) / dy
+        high = nu * 2.0 * plane_mean(vel[0, inner_x, ny + g - 1, inner_z]) / dy
     return low, high
 
 

@@ -302,8 +302,12 @@ def list_checkpoints(directory: Path) -> list[Path]:
     return [p for _, p in found]
 
 
-def newest_valid(directory: Path) -> tuple[Path, Groups, dict, list[tuple[Path, str]]]:
-    """The newest checkpoint of ``directory`` that reads and verifies.
+def newest_valid(
+    directory: Path, candidates: list[Path] | None = None, reader=None
+) -> tuple[Path, Groups, dict, list[tuple[Path, str]]]:
+    """The newest checkpoint of ``directory`` that reads and verifies (of ``candidates``,
+    newest first, read by ``reader``, when given: default its checkpoint files and
+    :func:`read_checkpoint`).
 
     Returns
     -------
@@ -320,13 +324,15 @@ def newest_valid(directory: Path) -> tuple[Path, Groups, dict, list[tuple[Path, 
         No checkpoint exists, or none is valid (the message lists the reasons).
     """
     directory = Path(directory)
-    candidates = list_checkpoints(directory)
+    if candidates is None:
+        candidates = list_checkpoints(directory)
+    reader = reader or read_checkpoint
     if not candidates:
         raise CheckpointError(f"no checkpoints in {directory}")
     skipped: list[tuple[Path, str]] = []
     for path in candidates:
         try:
-            groups, meta = read_checkpoint(path)
+            groups, meta = reader(path)
         except CheckpointError as exc:
             skipped.append((path, str(exc)))
             continue

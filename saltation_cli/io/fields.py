@@ -184,11 +184,7 @@ def write_fields(
     path_h5 = Path(path_h5)
     checked = _check_fields(grid, fields)
     with atomic_h5(path_h5) as f:
-        f.attrs["time"] = float(time)
-        f.attrs["step"] = int(step)
-        f.attrs["lengths"] = np.asarray(grid.lengths, dtype=np.float64)
-        f.attrs["cells"] = np.asarray(grid.cells, dtype=np.int64)
-        f.attrs["spacing"] = np.asarray(grid.spacing, dtype=np.float64)
+        write_attributes(f, grid, time, step)
         group = f.create_group(GROUP)
         for name, (arr, _) in checked.items():
             group[name] = arr
@@ -198,6 +194,15 @@ def write_fields(
     domain.append(_grid_element(grid, path_h5.name, time, step, checked))
     atomic_write_text(xdmf, _xml_text(root))
     return xdmf
+
+
+def write_attributes(f, grid, time: float, step: int) -> None:
+    """The attributes of a snapshot file (module notes) on the open h5py file ``f``."""
+    f.attrs["time"] = float(time)
+    f.attrs["step"] = int(step)
+    f.attrs["lengths"] = np.asarray(grid.lengths, dtype=np.float64)
+    f.attrs["cells"] = np.asarray(grid.cells, dtype=np.int64)
+    f.attrs["spacing"] = np.asarray(grid.spacing, dtype=np.float64)
 
 
 def read_fields(path_h5: Path) -> dict:

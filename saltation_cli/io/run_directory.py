@@ -41,6 +41,8 @@ class RunDirectory:
 
     path: Path
     manifest: dict[str, Any] = field(default_factory=dict)
+    #: whether this process writes the run's files (rank 0 of a distributed run does)
+    writes = True
 
     @classmethod
     def create(
@@ -153,6 +155,37 @@ class RunDirectory:
         target = self.path / name
         atomic_write_text(target, "\n".join(lines) + "\n")
         return target
+
+
+class FollowerRunDirectory(RunDirectory):
+    """A run directory as the ranks other than 0 of a distributed run hold it: the same
+    path and a manifest of their own, but nothing is written (rank 0 writes the run's
+    files; the checkpoint shards each rank writes go through
+    :mod:`saltation_cli.parallel.shards`)."""
+
+    writes = False
+
+    def __init__(self, path: Path, manifest: dict[str, Any] | None = None) -> None:
+        super().__init__(Path(path), manifest if manifest is not None else {})
+        self.manifest.setdefault("phases", [])
+
+    def lock(self) -> None:
+        pass
+
+    def unlock(self) -> None:
+        pass
+
+    def write_manifest(self) -> None:
+        pass
+
+    def log(self, line: str) -> None:
+        pass
+
+    def append_rows(self, name: str, rows: list[dict[str, Any]]) -> None:
+        pass
+
+    def write_table(self, name: str, columns: dict[str, Any]) -> Path:
+        return self.path / name
 
 
 def _lock_alive(target: Path) -> bool:

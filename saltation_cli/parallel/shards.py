@@ -61,10 +61,12 @@ def write_sharded(
     cells: tuple[int, int, int],
     process_grid: tuple[int, int],
     comm,
+    shared: dict[str, dict[str, np.ndarray]] | None = None,
 ) -> Path:
     """Write this rank's shard of ``step`` (``fields``: the interiors of its ``block``,
-    (offset, cells)); rank 0 then writes the index. Collective over ``comm``; returns the
-    index's path on every rank."""
+    (offset, cells)); rank 0 then writes the index. ``shared``: groups that are the same
+    on every rank (written in rank 0's shard only, read back by :func:`read_shared`).
+    Collective over ``comm``; returns the index's path on every rank."""
     directory = Path(directory)
     rank = comm.Get_rank()
     offset, local = block
@@ -74,7 +76,12 @@ def write_sharded(
     if rank == 0:
         directory.mkdir(parents=True, exist_ok=True)
     comm.Barrier()  # the directory exists before any rank writes into it
-    path = write_checkpoint(directory, step, {"fields": fields}, meta, name=shard_name(step, rank))
+    groups = {"fields": fields}
+    if rank == 0 and shared:
+        if "fields" in shared:
+            raise ValueError("a shared group may not be named 'fields'")
+        groups |= shared
+    path = write_checkpoint(directory, step, groups, meta, name=shard_name(step, rank))
     entry = {
         "file": path.name,
         "rank": rank,
@@ -156,6 +163,22 @@ def read_block(
             f" {int(np.prod(cells))} cells"
         )
     return out, meta
+
+
+def read_shared(index_path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """The groups rank 0's shard holds beside its fields (``write_sharded``'s ``shared``),
+    the shard verified against the index."""
+    index_path = Path(index_path)
+    index = read_index(index_path)
+    first = next(s for s in index["shards"] if s["rank"] == 0)
+    path = index_path.parent / first["file"]
+    groups, _ = read_checkpoint(path)
+    if _stored_checksum(path) != first["sha256"]:
+        raise CheckpointError(
+            f"checkpoint {path}: not the shard the index {index_path.name} recorded"
+        )
+    groups.pop("fields", None)
+    return groups
 
 
 def list_sharded(directory: Path) -> list[Path]:

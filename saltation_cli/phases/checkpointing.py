@@ -56,11 +56,13 @@ def restore_content(engine: Pipeline, groups: dict, meta: dict) -> tuple[int, di
     with ``arrays``: the writers' saved arrays)."""
     rc = engine.rc
     if meta.get("model") is not None:
-        engine.model = restore_model(rc, groups, meta["model"], engine.threads)
+        engine.model = restore_model(
+            rc, groups, meta["model"], engine.threads, comm=getattr(engine, "comm", None)
+        )
     if "bed" in groups:
         bed = groups["bed"]
         engine.bed = particle_state(rc, bed["position"], bed["diameter"], bed["fixed"])
-    for name, size in meta.get("files", {}).items():
+    for name, size in meta.get("files", {}).items() if engine.run_dir.writes else ():
         target = engine.run_dir.path / name
         if target.exists() and size == 0:  # begun after the checkpoint: begin anew
             target.unlink()

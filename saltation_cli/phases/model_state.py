@@ -65,30 +65,44 @@ def model_groups(model: FluidModel) -> tuple[dict[str, dict[str, np.ndarray]], d
     return groups, meta
 
 
-def _in_layout(flow: dict[str, np.ndarray], saved_ghosts: int, domain) -> dict:
-    """The flow arrays of a checkpoint written with ``saved_ghosts`` ghost layers, in the
-    layout of ``domain``: the interior copied (the ghosts are refilled by the halo before
-    any kernel reads them: the velocity's here, the eddy viscosity's at its next
-    evaluation; the pressure's and the history's are never read)."""
-    g = domain.ghosts
-    if saved_ghosts == g:
+def _in_layout(flow: dict[str, np.ndarray], meta: dict, domain, halo) -> dict:
+    """The flow arrays of a checkpoint in the layout of ``domain``.
+
+    The arrays are the whole grid with ``meta["ghosts"]`` ghost layers (a one-process
+    checkpoint), or, with ``meta["block"]`` = (offset, cells), the interior of that block
+    (ghosts 0: read from a sharded checkpoint,
+    :func:`saltation_cli.phases.checkpoint_set.read_sharded`). The domain's interior is
+    copied from its window of them; the ghosts are refilled by ``halo`` before any kernel
+    reads them: the velocity's here, the eddy viscosity's at its next evaluation (the
+    pressure's and the history's are never read). A one-process checkpoint of the same
+    ghost width on one process is used as it is."""
+    saved = int(meta.get("ghosts", 1))
+    block = meta.get("block")
+    origin = (0, 0, 0) if block is None else tuple(block[0])
+    if block is None and saved == domain.ghosts and domain.is_whole_grid:
         return flow
-    inner = (slice(saved_ghosts, -saved_ghosts),) * 3
+    window = tuple(
+        slice(saved + o - lo, saved + o - lo + n)
+        for o, lo, n in zip(domain.offset, origin, domain.local_cells, strict=True)
+    )
     out = {}
     for name, arr in flow.items():
         new = domain.new_velocity() if arr.ndim == 4 else domain.new_field()
-        domain.interior_of(new)[...] = np.asarray(arr)[(..., *inner)]
+        domain.interior_of(new)[...] = np.asarray(arr)[(..., *window)]
         out[name] = new
-    from saltation_cli.halo import Halo
-
-    Halo(domain).fill_velocity(out["vel"])
+    halo.fill_velocity(out["vel"])
     return out
 
 
 def restore_model(
-    rc: ResolvedCase, groups: dict[str, dict[str, np.ndarray]], meta: dict, workers: int
+    rc: ResolvedCase,
+    groups: dict[str, dict[str, np.ndarray]],
+    meta: dict,
+    workers: int,
+    comm=None,
 ) -> FluidModel:
-    """The model of :func:`model_groups`, rebuilt for ``rc`` and set to the saved state."""
+    """The model of :func:`model_groups`, rebuilt for ``rc`` (on the ranks of ``comm``
+    when given) and set to the saved state."""
     cells = tuple(int(n) for n in meta["cells"])
     les = bool(meta["les_built"])
     if "particles" in groups:
@@ -111,8 +125,8 @@ def restore_model(
             getattr(model.particles, name)[...] = saved[name]
         model.coupling.restore_state(groups["coupling"])
     else:
-        model = FluidModel.from_case(rc, cells=cells, les=les, workers=workers)
-    flow = _in_layout(groups["flow"], int(meta.get("ghosts", 1)), model.solver.domain)
+        model = FluidModel.from_case(rc, cells=cells, les=les, workers=workers, comm=comm)
+    flow = _in_layout(groups["flow"], meta, model.solver.domain, model.solver.halo)
     s = model.state
     s.vel[...] = flow["vel"]
     s.p[...] = flow["p"]

@@ -14,6 +14,12 @@ of validation cases (:mod:`~saltation_cli.phases.dns`). The timed ones share
 Every phase end and every ``output.checkpoint`` time writes a checkpoint (the model's
 state and where the pipeline stands: :mod:`saltation_cli.phases.checkpointing`).
 :meth:`Pipeline.run` continues from one bit for bit.
+
+On the ranks of a distributed run (``comm``) every rank runs the engine on its block: the
+models are built on the ranks, the checkpoints are sharded
+(:mod:`saltation_cli.phases.checkpoint_set`), a stop request on any rank stops all
+after the same step, and rank 0 alone writes the run directory's files (the other ranks
+hold a :class:`~saltation_cli.io.run_directory.FollowerRunDirectory`).
 """
 
 from __future__ import annotations
@@ -24,9 +30,10 @@ from pathlib import Path
 
 from saltation_cli.compile_time import CompileRecorder
 from saltation_cli.config.resolve import ResolvedCase
-from saltation_cli.io.checkpoint import prune, write_checkpoint
+from saltation_cli.io.checkpoint import write_checkpoint
 from saltation_cli.io.run_directory import RunDirectory
 from saltation_cli.model import FluidModel, ParticleFluidModel
+from saltation_cli.phases.checkpoint_set import flow_fields, prune_all
 from saltation_cli.phases.checkpointing import checkpoint_content, restore_content
 from saltation_cli.phases.registry import PHASE_KINDS
 from saltation_cli.simulation import Scheduled
@@ -76,6 +83,7 @@ class Pipeline:
     stop : a :class:`StopRequest` polled after every step.
     compile_status : called when numba starts and ends compiling kernels (see
         ``CompileStatusFn``); the first run on a fresh install compiles them all.
+    comm : the communicator of a distributed run (module notes); None on one process.
 
     Attributes
     ----------
@@ -94,8 +102,10 @@ class Pipeline:
         progress: ProgressFn | None = None,
         stop: StopRequest | None = None,
         compile_status: CompileStatusFn | None = None,
+        comm=None,
     ) -> None:
         self.rc = rc
+        self.comm = comm
         self.run_dir = run
         self.threads = threads
         self.progress = progress
@@ -134,6 +144,10 @@ class Pipeline:
         entry |= PHASE_KINDS[kind](self, i, phase, label, within)
         entry["end"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         entry.setdefault("wall_seconds", time.perf_counter() - wall0)
+        if self.comm is not None:  # every rank's, rank 0 first
+            entry["rank_wall_seconds"] = self.comm.allgather(time.perf_counter() - wall0)
+            if self.model is not None and self.model.decomposition is not None:
+                entry["decomposition"] = list(self.model.decomposition.grid)
         seconds, compiled = self.compile_time.since(self._compile_mark)
         entry["compile_seconds"] = seconds
         entry["numba_compilations"] = compiled
@@ -158,7 +172,11 @@ class Pipeline:
         """A model on ``cells``: the bed built before (or the case's) for particle cases."""
         rc = self.rc
         if rc.case.particles is None:
-            return FluidModel.from_case(rc, cells=cells, les=les, workers=self.threads)
+            return FluidModel.from_case(
+                rc, cells=cells, les=les, workers=self.threads, comm=self.comm
+            )
+        if self.comm is not None:
+            raise NotAvailable("spheres on several ranks (one process runs them)")
         particles = None
         if isinstance(self.model, ParticleFluidModel):
             old = self.model
@@ -171,7 +189,11 @@ class Pipeline:
         )
 
     def stop_if_requested(self, i: int, within: dict) -> None:
-        """After a step: on a stop request, checkpoint and raise :class:`Interrupted`."""
+        """After a step: on a stop request (on any rank), checkpoint and raise
+        :class:`Interrupted`."""
+        if self.comm is not None:  # every rank stops after the same step
+            signals = [s for s in self.comm.allgather(self.stop.signum) if s is not None]
+            self.stop.signum = signals[0] if signals else None
         if self.stop.signum is not None:
             path = self.checkpoint(i, done=False, within=within)
             raise Interrupted(self.stop.signum, path)
@@ -182,11 +204,39 @@ class Pipeline:
         groups, meta = checkpoint_content(self, i, done, within)
         step = self.model.state.clock.step if self.model is not None else 0
         folder = self.run_dir.path / "checkpoints"
-        path = write_checkpoint(folder, _checkpoint_step(i, step), groups, meta)
-        prune(folder, self.rc.case.output.checkpoints_kept)
+        number = _checkpoint_step(i, step)
+        if self.comm is None:
+            path = write_checkpoint(folder, number, groups, meta)
+        else:
+            path = self._write_sharded(folder, number, groups, meta)
+        if self.run_dir.writes:
+            prune_all(folder, self.rc.case.output.checkpoints_kept)
         self.run_dir.manifest["last_checkpoint"] = str(path.relative_to(self.run_dir.path))
         self.run_dir.write_manifest()
         return path
+
+    def _write_sharded(self, folder: Path, number: int, groups: dict, meta: dict) -> Path:
+        """This rank's shard of the checkpoint (the flow's interior; rank 0's the groups
+        alike on every rank and the meta of rank 0, which saw the files' sizes)."""
+        from saltation_cli.parallel.shards import write_sharded
+
+        meta = self.comm.bcast(meta, root=0)
+        if self.model is None:
+            raise NotAvailable("a checkpoint of a distributed run before its flow exists")
+        dom = self.model.solver.domain
+        fields = flow_fields(groups, dom)
+        shared = {name: g for name, g in groups.items() if name != "flow"}
+        return write_sharded(
+            folder,
+            number,
+            fields,
+            meta,
+            (dom.offset, dom.local_cells),
+            dom.grid.cells,
+            self.model.decomposition.grid,
+            self.comm,
+            shared=shared,
+        )
 
     def _restore(self, groups: dict, meta: dict) -> tuple[int, dict | None]:
         """Set the engine to a checkpoint; return (first phase to run, position in it)."""

@@ -16,8 +16,13 @@ from pathlib import Path
 
 from saltation_cli.config.loading import read_case_file
 from saltation_cli.config.resolve import ResolvedCase, resolve_case
-from saltation_cli.io.checkpoint import newest_valid, read_checkpoint, set_aside_after
-from saltation_cli.io.run_directory import RunDirectory, physics_hash
+from saltation_cli.io.run_directory import FollowerRunDirectory, RunDirectory, physics_hash
+from saltation_cli.phases.checkpoint_set import (
+    newest_readable,
+    read_for_block,
+    read_whole,
+    set_aside_after_any,
+)
 from saltation_cli.phases.pipeline import Interrupted, Pipeline, StopRequest
 from saltation_cli.simulation import RunFailure
 
@@ -49,17 +54,19 @@ def drive(
     compile_status=None,
     *,
     locked: bool = False,
+    comm=None,
 ) -> Outcome:
     """Run (or continue from ``resume``, a checkpoint's (groups, meta)) the pipeline of
     ``rc`` into ``run`` under its lock (taken unless ``locked``), with SIGINT/SIGTERM
-    written to a checkpoint; the manifest's status says how it ended."""
+    written to a checkpoint; the manifest's status says how it ended. ``comm``: the
+    ranks of a distributed run (every rank calls this; all end alike)."""
     if not locked:
         run.lock()
     stop = StopRequest()
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     pipeline = None
     try:
-        pipeline = Pipeline(rc, run, threads, progress, stop, compile_status)
+        pipeline = Pipeline(rc, run, threads, progress, stop, compile_status, comm=comm)
         run.manifest["status"] = "running"
         run.write_manifest()
         pipeline.run(resume)
@@ -132,10 +139,10 @@ def restart_point(
         for candidate in (run.path / from_checkpoint, run.path / "checkpoints" / from_checkpoint):
             if not path.exists() and candidate.exists():
                 path = candidate
-        groups, meta = read_checkpoint(path)
+        groups, meta = read_whole(path)
         skipped = []
     else:
-        path, groups, meta, skipped = newest_valid(run.path / "checkpoints")
+        path, groups, meta, skipped = newest_readable(run.path / "checkpoints")
     point = RestartPoint(run, rc, path, groups, meta, skipped=skipped)
     if run.manifest.get("status") == "finished" and from_checkpoint is None:
         point.finished = True
@@ -148,8 +155,58 @@ def restart_point(
         run.log(f"restart: skipped {bad.name}: {reason}")
     # checkpoints after the one continued (skipped damaged ones, or a branch abandoned by
     # --from) would sort before the new ones: set them aside, not deleted
-    for later in set_aside_after(run.path / "checkpoints", path):
+    for later in set_aside_after_any(run.path / "checkpoints", path):
         run.log(f"restart: set aside {later.name} (after the checkpoint continued)")
         point.set_aside.append(later)
     run.log(f"restart from {path.name}")
+    return point
+
+
+def restart_on_ranks(
+    run_dir: Path, from_checkpoint: Path | None, allow_changes: bool, comm
+) -> RestartPoint:
+    """:func:`restart_point` for every rank of a distributed restart: rank 0 opens the
+    run (the lock, the checks, the damaged and later checkpoints set aside) and tells the
+    others what it found; each rank then reads the checkpoint for its own block (of the
+    process grid this rank count gives the saved grid: any rank count continues any
+    checkpoint). Raises on every rank what rank 0's :func:`restart_point` raised
+    (RestartRefused carrying its message)."""
+    from saltation_cli.model import ghost_width
+    from saltation_cli.parallel.decomposition import decomposition_for
+
+    point, failure = None, None
+    if comm.Get_rank() == 0:
+        try:
+            point = restart_point(run_dir, from_checkpoint, allow_changes)
+        except Exception as exc:  # told to every rank, raised there
+            failure = exc
+    told = comm.bcast(
+        (
+            None if failure is None else (type(failure).__name__, str(failure)),
+            None if point is None else (point.finished, str(point.path), point.meta),
+        ),
+        root=0,
+    )
+    if failure is not None:
+        raise failure
+    if told[0] is not None:
+        raise RestartRefused(told[0][1])
+    finished, path, meta = told[1]
+    if comm.Get_rank() == 0:
+        return point
+    run = FollowerRunDirectory.open(run_dir)
+    base = Path(run.manifest.get("case_dir") or run.path)
+    rc = resolve_case(read_case_file(run.path / "case.toml"), base if base.is_dir() else run.path)
+    point = RestartPoint(run, rc, Path(path), finished=finished)
+    if finished:
+        return point
+    offset, cells = (0, 0, 0), None
+    if meta.get("model") is not None:
+        saved = tuple(int(n) for n in meta["model"]["cells"])
+        d = decomposition_for(saved, comm.Get_size(), rc.case.run.decomposition, ghost_width(rc))
+        offset, cells = d.block(comm.Get_rank())
+    if cells is None:
+        point.groups, point.meta = read_for_block(point.path, (0, 0, 0), None)
+    else:
+        point.groups, point.meta = read_for_block(point.path, offset, cells)
     return point

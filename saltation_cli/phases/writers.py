@@ -151,7 +151,9 @@ class ParticleSnapshotWriter(Scheduled):
 
 
 class FieldWriter(Scheduled):
-    """A field snapshot: velocity, pressure (and the solid fraction with spheres)."""
+    """A field snapshot: velocity, pressure (and the solid fraction with spheres); on the
+    ranks of a distributed run a piece per rank and one global file
+    (:mod:`saltation_cli.parallel.field_pieces`)."""
 
     name = "fields"
 
@@ -163,12 +165,18 @@ class FieldWriter(Scheduled):
         from saltation_cli.io.fields import write_flow_snapshot
 
         m = self.model
+        s = m.state
+        if m.solver.domain.comm is not None:  # a piece per rank, one global file
+            from saltation_cli.parallel.field_pieces import write_distributed_snapshot
+
+            folder = self.run.path / "fields"
+            write_distributed_snapshot(folder, m.solver, s, s.clock.time, s.clock.step)
+            return
         solid = None
         if isinstance(m, ParticleFluidModel):
             from saltation_cli.particles.volume_fraction import solid_fraction
 
             solid = solid_fraction(m.grid, m.particles.position, m.particles.radius)
-        s = m.state
         dom = m.solver.domain  # the files hold the interior: written from one ghost layer
         vel, p = dom.one_ghost(s.vel), dom.one_ghost(s.p)
         write_flow_snapshot(

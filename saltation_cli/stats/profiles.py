@@ -64,21 +64,23 @@ class PlaneProfiles:
         v = 0.5 * (vel[1, inner, inner, inner] + vel[1, inner, low, inner])
         w = 0.5 * (vel[2, inner, inner, inner] + vel[2, inner, inner, low])
         wt = np.ones_like(u) if fluid_fraction is None else np.asarray(fluid_fraction)
-        self.plane_cells = u.shape[0] * u.shape[2]
-
-        def add(name, q):
-            self.sums[name] += (wt * q).sum(axis=(0, 2))
-
-        self.sums["weight"] += wt.sum(axis=(0, 2))
-        for name, value in (("u", u), ("v", v), ("w", w)):
-            add(name, value)
-        add("uu", u * u)
-        add("vv", v * v)
-        add("ww", w * w)
-        add("uv", u * v)
+        # this sample's plane sums over the block, in the order of SUMS
+        plane = np.zeros((len(SUMS), self.ny))
+        plane[0] = wt.sum(axis=(0, 2))
+        for row, q in enumerate((u, v, w, u * u, v * v, w * w, u * v), start=1):
+            plane[row] = (wt * q).sum(axis=(0, 2))
         if nu_t is not None:
             dudy = np.gradient(u, grid.spacing[1], axis=1)
-            add("nut_dudy", nu_t[inner, inner, inner] * dudy)
+            plane[8] = (wt * (nu_t[inner, inner, inner] * dudy)).sum(axis=(0, 2))
+        if getattr(grid, "comm", None) is not None:  # a rank's block: the whole planes
+            plane = grid.sum_arrays_over_ranks(plane)
+            nx, _, nz = grid.grid.cells
+            self.plane_cells = nx * nz
+        else:
+            self.plane_cells = u.shape[0] * u.shape[2]
+        for row, name in enumerate(SUMS):
+            if name != "nut_dudy" or nu_t is not None:
+                self.sums[name] += plane[row]
         self.samples += 1
 
     def means(self, nu: float = 0.0, dy: float | None = None) -> dict[str, np.ndarray]:

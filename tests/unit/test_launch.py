@@ -46,9 +46,13 @@ def test_a_launchers_ranks_share_the_cores(no_launcher, env, ranks, local, threa
 
 
 @pytest.mark.parametrize("command", [["run"], ["restart", "somewhere"]])
-def test_run_and_restart_on_several_ranks_are_refused_before_writing(
-    no_launcher, tmp_path, command
+def test_run_and_restart_on_ranks_without_mpi4py_stop_before_writing(
+    no_launcher, tmp_path, monkeypatch, command
 ):
+    """Started by a launcher on 2 ranks where mpi4py cannot be imported: exit 2 with the
+    extra to install, nothing written (the runs on ranks: tests/parallel/test_run_mpi.py)."""
+    import sys
+
     from typer.testing import CliRunner
 
     from saltation_cli.cli import app
@@ -56,7 +60,8 @@ def test_run_and_restart_on_several_ranks_are_refused_before_writing(
     no_launcher.setenv("PMI_SIZE", "2")
     no_launcher.setenv("PMI_RANK", "0")
     no_launcher.chdir(tmp_path)
+    monkeypatch.setitem(sys.modules, "mpi4py", None)  # import fails
     result = CliRunner().invoke(app, command)
     assert result.exit_code == 2
-    assert "started on 2 ranks" in result.output
+    assert "mpi4py is not installed" in result.output and "[mpi]" in result.output
     assert list(tmp_path.iterdir()) == []  # nothing written
