@@ -203,7 +203,10 @@ def _cubic_axis(padded: np.ndarray, axis: int, s: np.ndarray) -> np.ndarray:
 
 
 def tricubic_velocity(
-    coarse_grid: StaggeredGrid, coarse_vel: np.ndarray, fine_grid: StaggeredGrid
+    coarse_grid: StaggeredGrid,
+    coarse_vel: np.ndarray,
+    fine_grid: StaggeredGrid,
+    domain=None,
 ) -> np.ndarray:
     """Tricubic (4-point Lagrange per axis) interpolation of a staggered velocity onto a
     finer grid (no projection); the layout of :func:`interpolate_velocity`.
@@ -211,20 +214,33 @@ def tricubic_velocity(
     Exact for cubic polynomials away from walls; at walls the coarse field is continued
     by its reflection (see :func:`_pad_component`). One-off work per run (numpy, no
     kernel): three passes of four weighted gathers per component.
+
+    ``domain``: a rank's block of ``fine_grid``
+    (:class:`~saltation_cli.domain.Domain`): only its fine unknowns are interpolated, from
+    the whole coarse field, and returned in the domain's layout (ghosts zero), the values
+    of the whole-grid interpolation to the bit (every point's arithmetic is its own).
     """
     coarse_vel = np.asarray(coarse_vel, dtype=np.float64)
     if coarse_vel.shape != (3, *coarse_grid.shape):
         raise ValueError(
             f"coarse velocity shape {coarse_vel.shape}, grid wants {(3, *coarse_grid.shape)}"
         )
-    out = fine_grid.new_velocity()
+    out = fine_grid.new_velocity() if domain is None else domain.new_velocity()
     for c in range(3):
         stencils, rng = _stencils(coarse_grid, fine_grid, c)
         arr = _pad_component(coarse_grid, coarse_vel, c)
+        target = []
         for axis in range(3):
             index, weight = stencils[axis]
+            lo, hi = int(rng[axis, 0]), int(rng[axis, 1])
+            if domain is not None:  # the block's unknowns: one-ghost stored 1 + o .. o + n
+                o, n, g = domain.offset[axis], domain.local_cells[axis], domain.ghosts
+                first, last = max(lo, 1 + o), min(hi, 1 + o + n)
+                index, weight = index[first - lo : last - lo], weight[first - lo : last - lo]
+                lo, hi = first - 1 - o + g, last - 1 - o + g  # the domain's stored indices
             arr = _cubic_axis(arr, axis, index + weight)
-        out[c, rng[0, 0] : rng[0, 1], rng[1, 0] : rng[1, 1], rng[2, 0] : rng[2, 1]] = arr
+            target.append(slice(lo, hi))
+        out[(c, *target)] = arr
     return out
 
 
@@ -329,13 +345,15 @@ def refine_velocity(
         solver = FluidSolver(fine_grid, 1.0)
     elif solver.grid != fine_grid:
         raise ValueError("the solver's grid is not the fine grid")
-    if method == "cubic":
-        fine = tricubic_velocity(coarse_grid, coarse_vel, fine_grid)
+    dom = solver.domain
+    if method == "cubic" and not dom.is_whole_grid:  # a rank's block of the fine grid
+        fine = tricubic_velocity(coarse_grid, coarse_vel, fine_grid, domain=dom)
+    elif method == "cubic":
+        fine = dom.adopt(tricubic_velocity(coarse_grid, coarse_vel, fine_grid))
     elif method == "linear":
-        fine = interpolate_velocity(coarse_grid, coarse_vel, fine_grid)
+        fine = dom.adopt(interpolate_velocity(coarse_grid, coarse_vel, fine_grid))
     else:
         raise ValueError(f"unknown interpolation method {method!r}: 'cubic' or 'linear'")
-    fine = solver.domain.adopt(fine)
     solver.project(fine, 1.0)
     solver.halo.fill_velocity(fine)
     return fine

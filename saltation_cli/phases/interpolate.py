@@ -1,8 +1,9 @@
 """``interpolate``: the LES flow onto the DNS grid, divergence-free
 (:func:`~saltation_cli.fluid.interpolate.refine_velocity`); logs the kinetic energy
 before and after. On the ranks of a distributed run the coarse field is gathered whole on
-every rank and refined there (its memory is the whole coarse and fine fields per rank,
-once), and the projection is the distributed pressure solver's."""
+every rank (once; 1 / les_coarsening^3 of the fine field's memory) and each rank
+interpolates its own block of the fine grid from it, then the distributed pressure solver
+projects."""
 
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ def run(engine: Pipeline, i: int, phase, label: str, within: dict | None) -> dic
         engine.rc.dns_cells, hold=getattr(coarse, "held", True), les=engine.uses_les
     )
     # the whole coarse field (every rank's block gathered on a distributed run); each rank
-    # refines it and keeps its block of the fine one (Domain.adopt), then projects
+    # interpolates its block of the fine grid from it
     coarse_vel = coarse.solver.domain.gather_global(coarse.state.vel)
     fine.state.vel[...] = refine_velocity(coarse.grid, coarse_vel, fine.grid, solver=fine.solver)
     fine.state.clock.time = coarse.state.clock.time

@@ -294,3 +294,33 @@ def test_unknown_method_is_refused():
     coarse, fine = grids("periodic")
     with pytest.raises(ValueError, match="cubic"):
         refine_velocity(coarse, coarse.new_velocity(), fine, method="spline")
+
+
+@pytest.mark.parametrize("kind", ["open_channel", "closed_box"])
+@pytest.mark.parametrize("g", [1, 2])
+def test_tricubic_on_a_block_is_the_whole_grids_to_the_bit(kind, g):
+    """A rank's block of the fine grid interpolated alone (the distributed LES-to-DNS
+    step) holds the whole-grid interpolation's values at its unknowns, to the bit."""
+    from saltation_cli.domain import Domain
+
+    coarse, fine = grids(kind)
+    vel = random_velocity(coarse, seed=3)
+    whole = tricubic_velocity(coarse, vel, fine)
+    for offset, cells in (
+        ((0, 0, 0), (7, 12, 5)),
+        ((7, 0, 5), (9, 12, 3)),
+        ((3, 0, 2), (4, 12, 4)),
+    ):
+        dom = Domain(fine, ghosts=g, offset=offset, local_cells=cells)
+        block = tricubic_velocity(coarse, vel, fine, domain=dom)
+        assert block.shape == (3, *dom.shape)
+        for c in range(3):
+            lo, hi = dom.unknown_ranges(c).T
+            if not fine.periodic[c] and offset[c] + cells[c] < fine.cells[c]:
+                hi = hi.copy()
+                hi[c] += 1  # a block's last face is an unknown unless it is the wall
+            got = block[c, lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]]
+            src = [
+                slice(a - g + 1 + o, b - g + 1 + o) for a, b, o in zip(lo, hi, offset, strict=True)
+            ]
+            assert np.array_equal(got, whole[(c, *src)]), (c, offset)
