@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
+from types import SimpleNamespace
 
 import numpy as np
 from mpi4py import MPI
@@ -80,16 +81,17 @@ def main(px: int, pz: int, les_steps: int) -> int:
     g = 2
     failures = []
     worst = 0.0
-    # the one-process runs on rank 0 first: the others then load its compiled kernels
-    # from numba's cache instead of all compiling them at once
-    if rank > 0:
-        wait(comm)
-    serial_runs = [
-        advance(FluidSolver(Domain(grid, ghosts=g), **kw), initial(grid, amp, g), steps)
-        for _, grid, kw, steps, amp in cases(les_steps)
-    ]
+    # the one-process runs on rank 0 alone (the others wait asleep, then load its
+    # compiled kernels from numba's cache); their fields are sent to every rank
+    serial_runs = None
     if rank == 0:
-        wait(comm)
+        serial_runs = [
+            advance(FluidSolver(Domain(grid, ghosts=g), **kw), initial(grid, amp, g), steps)
+            for _, grid, kw, steps, amp in cases(les_steps)
+        ]
+        serial_runs = [(s.vel, s.p, s.clock.time) for s in serial_runs]
+    wait(comm)
+    serial_runs = [SimpleNamespace(vel=v, p=p, time=t) for v, p, t in comm.bcast(serial_runs)]
     for (name, grid, kw, steps, amp), serial in zip(cases(les_steps), serial_runs, strict=True):
         d = Decomposition(grid.cells, px, pz)
         results = []
@@ -113,7 +115,7 @@ def main(px: int, pz: int, les_steps: int) -> int:
                 failures.append(f"rank {rank}, {name}, {field}: max diff {diff:.3g} of {scale:.3g}")
             if not np.array_equal(got, again):
                 failures.append(f"rank {rank}, {name}, {field}: two runs differ")
-        t, want_t = results[0].clock.time, serial.clock.time
+        t, want_t = results[0].clock.time, serial.time
         if abs(t - want_t) > 1e-12 * want_t:
             failures.append(f"rank {rank}, {name}: time {t} against {want_t}")
     worst = comm.allreduce(worst, op=MPI.MAX)

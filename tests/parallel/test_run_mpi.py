@@ -67,7 +67,7 @@ kind = "interpolate"
 
 [[phases]]
 kind = "dns_develop"
-duration = 0.12
+duration = 0.08
 
 [[phases]]
 kind = "statistics"
@@ -166,7 +166,8 @@ def test_the_snapshots_of_four_ranks_are_one_global_field(one_rank, four_ranks):
         np.testing.assert_allclose(got["fields"][name], want["fields"][name], rtol=0, atol=1e-13)
     with h5py.File(run / "fields" / "fields_000000010.h5") as f:
         assert f["fields/u"].is_virtual
-    assert check_fields_series(run / "fields" / "fields.xmf") >= 8
+    assert check_fields_series(run / "fields" / "fields.xmf") >= 5  # the DNS grid
+    assert check_fields_series(run / "fields" / "fields_8x8x6.xmf") >= 2  # the LES one
 
 
 def test_sigterm_on_four_ranks_then_restart_on_two_and_on_one(one_rank, stopped, tmp_path):

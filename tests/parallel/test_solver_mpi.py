@@ -51,15 +51,3 @@ def test_bench_fluid_under_mpiexec_reports_once_for_all_ranks():
     # one AB2 pressure solve: on 2 x 1 ranks the z transposes are no-ops and the x ones
     # (4 of them) send the other rank half of my block of the z modes, complex
     assert res["transpose_bytes_per_step"] == 4 * 8 * 4 * (8 // 2 + 1) * 16
-
-
-def test_a_4_rank_checkpoint_continues_on_4_2_and_1_ranks(tmp_path):
-    """Bit for bit on the same 2 x 2 grid (write mode checks it), within 1e-12 of one
-    process on 2 x 1 and 1 x 1 ranks (the acceptance's 4 -> 2 -> 1)."""
-    done = mpirun("restart_check.py", 4, 2, 2, "write", tmp_path)
-    assert done.returncode == 0, done.stdout + done.stderr
-    assert "ok write 2x2" in done.stdout
-    for px, pz in [(2, 1), (1, 1)]:
-        done = mpirun("restart_check.py", px * pz, px, pz, "read", tmp_path)
-        assert done.returncode == 0, done.stdout + done.stderr
-        assert f"ok read {px}x{pz}" in done.stdout

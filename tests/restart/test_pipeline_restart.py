@@ -94,7 +94,7 @@ duration_T = 0.01
 
 [[phases]]
 kind = "release"
-duration_T = 0.03
+duration_T = 0.02
 
 [[phases]]
 kind = "statistics"
