@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -120,3 +120,8 @@ class ParticleState:
     def inertia(self) -> np.ndarray:
         """Moment of inertia of a solid sphere, 2/5 m R^2 [kg m^2]."""
         return 0.4 * self.mass * self.radius**2
+
+
+#: Every array of a sphere's state, in :class:`ParticleState`'s order (what a checkpoint
+#: keeps and what a sphere migrating between ranks carries).
+PARTICLE_ARRAYS = tuple(f.name for f in fields(ParticleState))

@@ -19,24 +19,7 @@ import numpy as np
 
 from saltation_cli.config.resolve import ResolvedCase
 from saltation_cli.model import FluidModel, ParticleFluidModel
-from saltation_cli.state import ParticleState
-
-PARTICLE_ARRAYS = (
-    "position",
-    "velocity",
-    "omega",
-    "quaternion",
-    "diameter",
-    "density",
-    "fixed",
-    "ids",
-    "contact_partner",
-    "contact_spring",
-    "contact_force",
-    "contact_torque",
-    "hydro_force",
-    "hydro_torque",
-)
+from saltation_cli.state import PARTICLE_ARRAYS, ParticleState
 
 
 def model_groups(model: FluidModel) -> tuple[dict[str, dict[str, np.ndarray]], dict]:

@@ -1,0 +1,177 @@
+"""Spheres over the ranks of a distributed run: ownership, migration and ghost copies.
+
+SPEC §7: a sphere belongs to the rank whose block holds its centre (x and z, the centre
+taken into the box on a periodic axis; y is whole on every rank). Each step the spheres
+whose centre left the block migrate to their new owner with their whole state
+(:class:`~saltation_cli.state.ParticleState`: velocities, orientation, contact history,
+last loads), and every rank receives ghost copies of the spheres of other ranks that reach
+into its block: those whose centre lies within ``reach`` (a sphere's radius plus what the
+caller's stencils and contact range need) of the block along x and z. A copy that reaches
+the block across a periodic face of the box carries the shift of that image (+L or -L per
+axis, exact), so that its centre is where the block sees it. Only axes split over more
+than one rank are shifted here: along a whole axis the rank holds the sphere itself and
+takes its periodic images from :mod:`saltation_cli.kernels.images` as on one process.
+
+Contact history across ranks is kept by identity, not by position in the arrays: in
+:func:`partners_to_ids` form a slot's partner is the partner sphere's id (walls and empty
+slots as in ``ParticleState``), which survives migration; :func:`partners_to_indices`
+maps it back to positions in whatever set of spheres (owned and ghosts) a kernel runs
+over. The owned spheres are kept sorted by id, so their order does not depend on where
+they came from (the same sums on any rank count).
+
+The messages are Python objects through mpi4py (one ``alltoall`` per call: a few
+thousand spheres a step); the arrays travel as they are (no change of a bit).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from saltation_cli.parallel.decomposition import Decomposition, split
+from saltation_cli.state import PARTICLE_ARRAYS, ParticleState
+
+#: The arrays of a sphere's state (all of them travel).
+STATE_ARRAYS = PARTICLE_ARRAYS
+
+
+def take(state: ParticleState, index: np.ndarray) -> ParticleState:
+    """The spheres ``index`` of ``state`` (copies)."""
+    return ParticleState(**{name: getattr(state, name)[index] for name in STATE_ARRAYS})
+
+
+def concatenate(states: list[ParticleState]) -> ParticleState:
+    """The spheres of ``states`` one after the other (at least one state)."""
+    return ParticleState(
+        **{name: np.concatenate([getattr(s, name) for s in states]) for name in STATE_ARRAYS}
+    )
+
+
+def partners_to_ids(state: ParticleState) -> np.ndarray:
+    """``contact_partner`` with every sphere partner (an index into ``state``) replaced
+    by that sphere's id; walls (< -1) and empty slots (-1) unchanged."""
+    partner = state.contact_partner
+    out = partner.copy()
+    sphere = partner >= 0
+    out[sphere] = state.ids[partner[sphere]]
+    return out
+
+
+def partners_to_indices(partner_ids: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """The inverse of :func:`partners_to_ids` over the spheres ``ids`` (distinct, e.g. a
+    rank's owned spheres): each sphere partner's index in ``ids``; a partner id not among
+    them (it moved beyond reach: no longer in contact) becomes an empty slot (-1; its
+    spring is the caller's to clear)."""
+    ids = np.asarray(ids)
+    out = partner_ids.copy()
+    sphere = partner_ids >= 0
+    if ids.size == 0:
+        out[sphere] = -1
+        return out
+    order = np.argsort(ids, kind="stable")
+    sorted_ids = ids[order]
+    if np.any(sorted_ids[1:] == sorted_ids[:-1]):
+        raise ValueError("partners_to_indices: the ids are not distinct")
+    wanted = partner_ids[sphere]
+    where = np.minimum(np.searchsorted(sorted_ids, wanted), ids.size - 1)
+    out[sphere] = np.where(sorted_ids[where] == wanted, order[where], -1)
+    return out
+
+
+class ParticleExchange:
+    """Ownership, migration and ghost copies of spheres over ``decomposition``'s process
+    grid (module notes). ``lengths``: the box [m]; ``periodic``: the grid's periodic
+    axes; ``comm``: the communicator whose ranks are the process grid's."""
+
+    def __init__(self, decomposition: Decomposition, lengths, periodic, comm) -> None:
+        self.decomposition = decomposition
+        self.lengths = np.asarray(lengths, dtype=np.float64)
+        self.periodic = tuple(bool(p) for p in periodic)
+        self.comm = comm
+        nx, _, nz = decomposition.cells
+        h = self.lengths / np.asarray(decomposition.cells, dtype=np.float64)
+        # block edges per split axis [m]: edges[a][k] .. edges[a][k + 1] is block k
+        self.edges = {
+            0: np.array([o * h[0] for o, _ in split(nx, decomposition.px)] + [self.lengths[0]]),
+            2: np.array([o * h[2] for o, _ in split(nz, decomposition.pz)] + [self.lengths[2]]),
+        }
+        self.counts = {0: decomposition.px, 2: decomposition.pz}
+        self.seconds = 0.0
+
+    # -- ownership ------------------------------------------------------------------------
+    def _in_box(self, x: np.ndarray, axis: int) -> np.ndarray:
+        return np.mod(x, self.lengths[axis]) if self.periodic[axis] else x
+
+    def _block_index(self, x: np.ndarray, axis: int) -> np.ndarray:
+        edges = self.edges[axis]
+        k = np.searchsorted(edges, self._in_box(x, axis), side="right") - 1
+        return np.clip(k, 0, self.counts[axis] - 1)
+
+    def owners(self, position: np.ndarray) -> np.ndarray:
+        """The rank owning a sphere at each of ``position`` (N, 3) [m]."""
+        ix = self._block_index(position[:, 0], 0)
+        iz = self._block_index(position[:, 2], 2)
+        return ix * self.decomposition.pz + iz
+
+    # -- migration ----------------------------------------------------------------------
+    def migrate(self, state: ParticleState) -> ParticleState:
+        """Send every sphere of ``state`` (this rank's, its ``contact_partner`` in id form:
+        :func:`partners_to_ids`) to its owner; return the spheres this rank owns now,
+        sorted by id, their state as it was to the bit. Collective."""
+        owner = self.owners(state.position)
+        size = self.comm.Get_size()
+        outgoing = [
+            {name: getattr(state, name)[owner == r] for name in STATE_ARRAYS} for r in range(size)
+        ]
+        received = self.comm.alltoall(outgoing)
+        mine = concatenate([ParticleState(**part) for part in received])
+        return take(mine, np.argsort(mine.ids, kind="stable"))
+
+    # -- ghosts -------------------------------------------------------------------------
+    def _reaches(self, x: np.ndarray, reach: np.ndarray, axis: int, k: int):
+        """(shift, mask) pairs: the spheres at ``x`` whose centre is within ``reach`` of
+        block ``k`` along ``axis`` when shifted by ``shift`` (0, and +-L on a periodic
+        split axis)."""
+        lo, hi = self.edges[axis][k], self.edges[axis][k + 1]
+        big = self.lengths[axis]
+        shifts = [0.0]
+        if self.periodic[axis] and self.counts[axis] > 1:
+            shifts += [big, -big]
+        out = []
+        for s in shifts:
+            xs = x + s
+            mask = (xs + reach > lo) & (xs - reach < hi)
+            if mask.any():
+                out.append((s, mask))
+        return out
+
+    def ghosts(self, owned: ParticleState, reach: np.ndarray) -> tuple[ParticleState, np.ndarray]:
+        """Ghost copies for this rank of the other ranks' spheres (and of its own across
+        a periodic face of a split axis), with the (M, 3) shift of each copy's image;
+        positions are the owner's plus the shift. ``owned``: this rank's spheres (from
+        :meth:`migrate`); ``reach``: per owned sphere, how far [m] beyond its centre it
+        must be seen. Ordered by (id, shift) on every rank. Collective."""
+        size = self.comm.Get_size()
+        me = self.comm.Get_rank()
+        x, z = owned.position[:, 0], owned.position[:, 2]
+        outgoing = []
+        for r in range(size):
+            ix, iz = self.decomposition.coords(r)
+            picks, shifts = [], []
+            for sx, mx in self._reaches(x, reach, 0, ix):
+                for sz, mz in self._reaches(z, reach, 2, iz):
+                    if r == me and sx == 0.0 and sz == 0.0:
+                        continue  # the sphere itself
+                    sel = np.flatnonzero(mx & mz)
+                    picks.append(sel)
+                    shifts.append(np.tile([sx, 0.0, sz], (sel.size, 1)))
+            index = np.concatenate(picks) if picks else np.zeros(0, np.int64)
+            part = {name: getattr(owned, name)[index] for name in STATE_ARRAYS}
+            part["shift"] = np.concatenate(shifts) if shifts else np.zeros((0, 3))
+            outgoing.append(part)
+        received = self.comm.alltoall(outgoing)
+        shift = np.concatenate([part.pop("shift") for part in received])
+        ghosts = concatenate([ParticleState(**part) for part in received])
+        order = np.lexsort((shift[:, 2], shift[:, 0], ghosts.ids))
+        ghosts, shift = take(ghosts, order), shift[order]
+        ghosts.position += shift
+        return ghosts, shift

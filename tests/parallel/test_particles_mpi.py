@@ -1,0 +1,22 @@
+"""Spheres over the ranks (mpiexec): ownership by centre, migration with the whole state
+(contact partners by id) and ghost copies with their periodic shifts, against a brute-force
+count over every sphere, on 2 x 2, 2 x 1 and 1 x 2 ranks (3 x 1 with ``pytest -m slow``)."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("mpi4py")
+
+from tests.parallel.mpirun import MPIEXEC, mpirun
+
+pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec")
+
+
+@pytest.mark.parametrize(
+    ("px", "pz"), [(2, 2), (2, 1), (1, 2), pytest.param(3, 1, marks=pytest.mark.slow)]
+)
+def test_spheres_migrate_and_ghost_across_ranks(px, pz):
+    done = mpirun("particles_check.py", px * pz, px, pz)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f"ok {px}x{pz}" in done.stdout
