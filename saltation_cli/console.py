@@ -121,6 +121,22 @@ def phases_table(d: dict[str, Any]) -> Table:
     return t
 
 
+def _sphere_rows(p: dict[str, Any]) -> list[tuple]:
+    """The spheres and markers per rank (none without spheres)."""
+    spheres = p.get("spheres_per_rank")
+    if not spheres:
+        return []
+    if spheres["estimate"]:
+        count, note = f"~{spheres['max']}", "the largest block's share of a generated bed"
+    else:
+        count = f"{spheres['min']} - {spheres['max']}"
+        note = f"the bed's centres counted; largest / mean {spheres['imbalance']:.2f}"
+    return [
+        ("spheres per rank", count, note),
+        ("markers per rank", _fmt(float(p["markers_per_rank"]), ".3g"), "the most loaded rank"),
+    ]
+
+
 def ranks_table(p: dict[str, Any]) -> Table:
     """A distributed run's decomposition, block, memory and ideal wall time per rank."""
     t = Table(title=f"on {p['ranks']} ranks", show_header=True, header_style="bold")
@@ -145,6 +161,7 @@ def ranks_table(p: dict[str, Any]) -> Table:
             _fmt(float(p["halo_cells_per_field"]), ".3g"),
             f"{p['ghosts']} ghost layers from the neighbours",
         ),
+        *_sphere_rows(p),
         ("memory per rank (DNS phase)", format_bytes(p["memory_bytes_per_rank"]), "estimate"),
         (
             "wall time of the pipeline",

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from saltation_cli import cost
 from saltation_cli.config.particles import AllFixed, AllMobile
 from saltation_cli.config.phases import TIMED_KINDS
@@ -195,11 +197,27 @@ def derive_ranks(rc: ResolvedCase, ranks: int, derived: dict[str, Any]) -> dict[
     out["requested"] = list(requested) if requested else None
     share = math.prod(d.largest_block()) / math.prod(dns)  # the largest rank's share
     particles = derived["particles"]["total"]
+    most = round(particles * share)
+    if particles and rc.spheres is not None:  # the bed is known: count it per rank
+        from saltation_cli.parallel.particle_exchange import owners
+
+        periodic = tuple(rc.case.domain.boundaries.periodic(a) for a in "xyz")
+        per_rank = np.bincount(
+            owners(rc.spheres.position, d, rc.case.domain.lengths, periodic),
+            minlength=ranks,
+        )
+        most = int(per_rank.max())
+        out["spheres_per_rank"] = {"min": int(per_rank.min()), "max": most, "estimate": False}
+    elif particles:  # a generated bed fills every column alike
+        out["spheres_per_rank"] = {"min": None, "max": most, "estimate": True}
+    if particles:
+        out["spheres_per_rank"]["imbalance"] = most * ranks / particles
+        out["markers_per_rank"] = round(derived["markers"] * most / particles)
     out["memory_bytes_per_rank"] = cost.memory_bytes(
         d.largest_block(),
-        markers=round(derived["markers"] * share),
-        particles=round(particles * share),
-        contacts=round(CONTACTS_PER_PARTICLE * particles * share),
+        markers=round(derived["markers"] * most / particles) if particles else 0,
+        particles=most,
+        contacts=round(CONTACTS_PER_PARTICLE * most),
         ghosts=ghosts,
     )
     hours = derived["cost_core_hours"]

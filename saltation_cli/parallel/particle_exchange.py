@@ -77,6 +77,34 @@ def partners_to_indices(partner_ids: np.ndarray, ids: np.ndarray) -> np.ndarray:
     return out
 
 
+def block_edges(decomposition: Decomposition, lengths) -> dict[int, np.ndarray]:
+    """The block edges [m] along x (0) and z (2): block k spans ``edges[a][k]`` to
+    ``edges[a][k + 1]``."""
+    lengths = np.asarray(lengths, dtype=np.float64)
+    out = {}
+    for axis, p in ((0, decomposition.px), (2, decomposition.pz)):
+        h = lengths[axis] / decomposition.cells[axis]
+        out[axis] = np.array(
+            [o * h for o, _ in split(decomposition.cells[axis], p)] + [lengths[axis]]
+        )
+    return out
+
+
+def owners(position: np.ndarray, decomposition: Decomposition, lengths, periodic) -> np.ndarray:
+    """The rank whose block holds each centre of ``position`` (N, 3) [m] (taken into the
+    box on a periodic axis). Needs no communicator (``saltate validate --ranks`` counts
+    the spheres per rank with it)."""
+    edges = block_edges(decomposition, lengths)
+    index = []
+    for axis, count in ((0, decomposition.px), (2, decomposition.pz)):
+        x = position[:, axis]
+        if periodic[axis]:
+            x = np.mod(x, float(np.asarray(lengths)[axis]))
+        k = np.searchsorted(edges[axis], x, side="right") - 1
+        index.append(np.clip(k, 0, count - 1))
+    return index[0] * decomposition.pz + index[1]
+
+
 class ParticleExchange:
     """Ownership, migration and ghost copies of spheres over ``decomposition``'s process
     grid (module notes). ``lengths``: the box [m]; ``periodic``: the grid's periodic
@@ -87,30 +115,14 @@ class ParticleExchange:
         self.lengths = np.asarray(lengths, dtype=np.float64)
         self.periodic = tuple(bool(p) for p in periodic)
         self.comm = comm
-        nx, _, nz = decomposition.cells
-        h = self.lengths / np.asarray(decomposition.cells, dtype=np.float64)
-        # block edges per split axis [m]: edges[a][k] .. edges[a][k + 1] is block k
-        self.edges = {
-            0: np.array([o * h[0] for o, _ in split(nx, decomposition.px)] + [self.lengths[0]]),
-            2: np.array([o * h[2] for o, _ in split(nz, decomposition.pz)] + [self.lengths[2]]),
-        }
+        self.edges = block_edges(decomposition, lengths)
         self.counts = {0: decomposition.px, 2: decomposition.pz}
         self.seconds = 0.0
 
     # -- ownership ------------------------------------------------------------------------
-    def _in_box(self, x: np.ndarray, axis: int) -> np.ndarray:
-        return np.mod(x, self.lengths[axis]) if self.periodic[axis] else x
-
-    def _block_index(self, x: np.ndarray, axis: int) -> np.ndarray:
-        edges = self.edges[axis]
-        k = np.searchsorted(edges, self._in_box(x, axis), side="right") - 1
-        return np.clip(k, 0, self.counts[axis] - 1)
-
     def owners(self, position: np.ndarray) -> np.ndarray:
         """The rank owning a sphere at each of ``position`` (N, 3) [m]."""
-        ix = self._block_index(position[:, 0], 0)
-        iz = self._block_index(position[:, 2], 2)
-        return ix * self.decomposition.pz + iz
+        return owners(position, self.decomposition, self.lengths, self.periodic)
 
     # -- migration ----------------------------------------------------------------------
     def migrate(self, state: ParticleState) -> ParticleState:

@@ -96,6 +96,31 @@ def test_validate_with_ranks_prints_the_decomposition():
     assert 0 < par["memory_bytes_per_rank"] < whole["derived"]["memory_bytes"] / 100
 
 
+def test_validate_with_ranks_counts_the_paper_beds_spheres_per_rank():
+    """The paper's bed, its 6355 centres counted per block of the 15 x 10 process grid:
+    every rank gets spheres, the most loaded some 10 % above the mean (a bed fills every
+    column alike), and its markers follow."""
+    import numpy as np
+
+    from saltation_cli.config.resolve import load_case
+    from saltation_cli.parallel.decomposition import Decomposition
+    from saltation_cli.parallel.particle_exchange import owners
+
+    result = runner.invoke(app, ["validate", str(CASES / "paper.toml"), "--ranks", "150", "--json"])
+    derived = json.loads(result.stdout)["derived"]
+    spheres = derived["parallel"]["spheres_per_rank"]
+    rc = load_case(CASES / "paper.toml")
+    d = Decomposition(rc.dns_cells, 15, 10)
+    count = np.bincount(
+        owners(rc.spheres.position, d, rc.case.domain.lengths, (True, False, True)), minlength=150
+    )
+    assert count.sum() == derived["particles"]["total"] == 6355
+    assert (spheres["min"], spheres["max"]) == (count.min(), count.max())
+    assert spheres["min"] > 0 and 1.0 < spheres["imbalance"] < 1.3 and not spheres["estimate"]
+    per = derived["markers_per_sphere"]
+    assert derived["parallel"]["markers_per_rank"] == per * spheres["max"]
+
+
 def test_validate_refuses_a_decomposition_that_does_not_match_the_ranks(make_case):
     case = make_case(("[numerics]", "[run]\ndecomposition = [3, 1]\n\n[numerics]"))
     result = runner.invoke(app, ["validate", str(case), "--ranks", "4", "--json"])
