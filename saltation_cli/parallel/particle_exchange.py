@@ -25,6 +25,8 @@ thousand spheres a step); the arrays travel as they are (no change of a bit).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from saltation_cli.parallel.decomposition import Decomposition, split
@@ -125,18 +127,29 @@ class ParticleExchange:
         return owners(position, self.decomposition, self.lengths, self.periodic)
 
     # -- migration ----------------------------------------------------------------------
-    def migrate(self, state: ParticleState) -> ParticleState:
+    def migrate(self, state: ParticleState, extra: dict | None = None):
         """Send every sphere of ``state`` (this rank's, its ``contact_partner`` in id form:
         :func:`partners_to_ids`) to its owner; return the spheres this rank owns now,
-        sorted by id, their state as it was to the bit. Collective."""
+        sorted by id, their state as it was to the bit. ``extra``: per-sphere arrays that
+        travel with them (e.g. the external loads of a DEM step); with it the return is
+        (spheres, extra). Collective."""
+        extra = extra or {}
         owner = self.owners(state.position)
         size = self.comm.Get_size()
-        outgoing = [
-            {name: getattr(state, name)[owner == r] for name in STATE_ARRAYS} for r in range(size)
-        ]
+        outgoing = []
+        for r in range(size):
+            mask = owner == r
+            part = {name: getattr(state, name)[mask] for name in STATE_ARRAYS}
+            part |= {f"extra.{k}": v[mask] for k, v in extra.items()}
+            outgoing.append(part)
         received = self.comm.alltoall(outgoing)
+        moved = {k: np.concatenate([part.pop(f"extra.{k}") for part in received]) for k in extra}
         mine = concatenate([ParticleState(**part) for part in received])
-        return take(mine, np.argsort(mine.ids, kind="stable"))
+        order = np.argsort(mine.ids, kind="stable")
+        mine = take(mine, order)
+        if not extra:
+            return mine
+        return mine, {k: v[order] for k, v in moved.items()}
 
     # -- ghosts -------------------------------------------------------------------------
     def _reaches(self, x: np.ndarray, reach: np.ndarray, axis: int, k: int):
@@ -156,34 +169,62 @@ class ParticleExchange:
                 out.append((s, mask))
         return out
 
-    def ghosts(self, owned: ParticleState, reach: np.ndarray) -> tuple[ParticleState, np.ndarray]:
-        """Ghost copies for this rank of the other ranks' spheres (and of its own across
-        a periodic face of a split axis), with the (M, 3) shift of each copy's image;
-        positions are the owner's plus the shift. ``owned``: this rank's spheres (from
-        :meth:`migrate`); ``reach``: per owned sphere, how far [m] beyond its centre it
-        must be seen. Ordered by (id, shift) on every rank. Collective."""
+    def ghost_plan(self, owned: ParticleState, reach: np.ndarray) -> GhostPlan:
+        """Which owned spheres go to which rank as ghosts, with which shift (module
+        notes): ``reach`` per owned sphere, how far [m] beyond its centre it must be seen.
+        Collective (the receivers learn their order)."""
         size = self.comm.Get_size()
         me = self.comm.Get_rank()
         x, z = owned.position[:, 0], owned.position[:, 2]
-        outgoing = []
+        send, shifts = [], []
         for r in range(size):
             ix, iz = self.decomposition.coords(r)
-            picks, shifts = [], []
+            picks, moves = [], []
             for sx, mx in self._reaches(x, reach, 0, ix):
                 for sz, mz in self._reaches(z, reach, 2, iz):
                     if r == me and sx == 0.0 and sz == 0.0:
                         continue  # the sphere itself
                     sel = np.flatnonzero(mx & mz)
                     picks.append(sel)
-                    shifts.append(np.tile([sx, 0.0, sz], (sel.size, 1)))
-            index = np.concatenate(picks) if picks else np.zeros(0, np.int64)
-            part = {name: getattr(owned, name)[index] for name in STATE_ARRAYS}
-            part["shift"] = np.concatenate(shifts) if shifts else np.zeros((0, 3))
-            outgoing.append(part)
-        received = self.comm.alltoall(outgoing)
-        shift = np.concatenate([part.pop("shift") for part in received])
-        ghosts = concatenate([ParticleState(**part) for part in received])
-        order = np.lexsort((shift[:, 2], shift[:, 0], ghosts.ids))
-        ghosts, shift = take(ghosts, order), shift[order]
-        ghosts.position += shift
-        return ghosts, shift
+                    moves.append(np.tile([sx, 0.0, sz], (sel.size, 1)))
+            send.append(np.concatenate(picks) if picks else np.zeros(0, np.int64))
+            shifts.append(np.concatenate(moves) if moves else np.zeros((0, 3)))
+        keys = self.comm.alltoall([(owned.ids[i], sh) for i, sh in zip(send, shifts, strict=True)])
+        ids = np.concatenate([k[0] for k in keys])
+        shift = np.concatenate([k[1] for k in keys]).reshape(-1, 3)
+        order = np.lexsort((shift[:, 2], shift[:, 0], ids))  # (id, shift) on every rank
+        return GhostPlan(send, shifts, order, ids[order], shift[order])
+
+    def send(self, plan: GhostPlan, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The ghosts' values of per-owned-sphere ``arrays`` along ``plan``, in the
+        ghosts' order (positions are sent as they are: add ``plan.shift``). Collective."""
+        received = self.comm.alltoall(
+            [{k: v[index] for k, v in arrays.items()} for index in plan.send]
+        )
+        return {k: np.concatenate([part[k] for part in received])[plan.order] for k in arrays}
+
+    def ghosts(self, owned: ParticleState, reach: np.ndarray) -> tuple[ParticleState, np.ndarray]:
+        """Ghost copies for this rank of the other ranks' spheres (and of its own across
+        a periodic face of a split axis), with the (M, 3) shift of each copy's image;
+        positions are the owner's plus the shift. ``owned``: this rank's spheres (from
+        :meth:`migrate`); ``reach``: per owned sphere, how far [m] beyond its centre it
+        must be seen. Ordered by (id, shift) on every rank. Collective."""
+        plan = self.ghost_plan(owned, reach)
+        got = self.send(plan, {name: getattr(owned, name) for name in STATE_ARRAYS})
+        ghosts = ParticleState(**got)
+        ghosts.position += plan.shift
+        return ghosts, plan.shift
+
+
+@dataclass
+class GhostPlan:
+    """Where an owned sphere's ghost copies go (``send[r]``: the owned indices for rank
+    ``r``; ``shifts[r]`` their image shifts) and, on the receiving side, the order of the
+    ghosts (``order`` of what arrives, rank by rank; ``ids`` and ``shift`` of each ghost
+    in that order). Kept between neighbour-list builds: the same ghosts are refreshed."""
+
+    send: list[np.ndarray]
+    shifts: list[np.ndarray]
+    order: np.ndarray
+    ids: np.ndarray
+    shift: np.ndarray

@@ -8,12 +8,11 @@ difference. Arguments: px pz [steps of the LES channel, default 200]."""
 from __future__ import annotations
 
 import sys
-import time
 from types import SimpleNamespace
 
 import numpy as np
 from mpi4py import MPI
-from rank_report import report, run  # beside this script (its folder is on sys.path)
+from rank_report import report, run, wait  # beside this script (its folder is on sys.path)
 
 from saltation_cli.domain import Domain
 from saltation_cli.fluid.les import CLOSURES
@@ -65,14 +64,6 @@ def advance(solver: FluidSolver, state: FlowState, steps: int) -> FlowState:
     for _ in range(steps):
         solver.step(state, solver.stable_dt(state.vel, 0.3, 0.4))
     return state
-
-
-def wait(comm) -> None:
-    """A barrier that sleeps while it waits (MPI's own spins, and would take the cores
-    from the rank that compiles)."""
-    request = comm.Ibarrier()
-    while not request.Test():
-        time.sleep(0.02)
 
 
 def main(px: int, pz: int, les_steps: int) -> int:

@@ -27,3 +27,13 @@ def run(main, *args) -> int:
         traceback.print_exc()
         MPI.COMM_WORLD.Abort(1)
         return 1
+
+
+def wait(comm) -> None:
+    """A barrier that sleeps while it waits (MPI's own spins, and would take the cores
+    from a rank that works or compiles meanwhile)."""
+    import time
+
+    request = comm.Ibarrier()
+    while not request.Test():
+        time.sleep(0.01)

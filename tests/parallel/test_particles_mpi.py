@@ -1,6 +1,8 @@
 """Spheres over the ranks (mpiexec): ownership by centre, migration with the whole state
 (contact partners by id) and ghost copies with their periodic shifts, against a brute-force
-count over every sphere, on 2 x 2, 2 x 1 and 1 x 2 ranks (3 x 1 with ``pytest -m slow``)."""
+count over every sphere, on 2 x 2, 2 x 1 and 1 x 2 ranks (3 x 1 with ``pytest -m slow``);
+the DEM on the ranks against the one-process DEM, to the bit (longer runs on more process
+grids with ``pytest -m slow``)."""
 
 from __future__ import annotations
 
@@ -20,3 +22,22 @@ def test_spheres_migrate_and_ghost_across_ranks(px, pz):
     done = mpirun("particles_check.py", px * pz, px, pz)
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"ok {px}x{pz}" in done.stdout
+
+
+@pytest.mark.parametrize(
+    ("px", "pz", "steps"),
+    [
+        (2, 2, 10),
+        pytest.param(2, 1, 100, marks=pytest.mark.slow),
+        pytest.param(1, 2, 100, marks=pytest.mark.slow),
+        pytest.param(2, 2, 100, marks=pytest.mark.slow),
+        pytest.param(3, 1, 100, marks=pytest.mark.slow),
+    ],
+)
+def test_the_dem_on_ranks_is_the_one_process_dem_to_the_bit(px, pz, steps):
+    """A settling, sliding bed of 192 spheres: spheres resting on and rolling across
+    neighbour ranks' spheres, some changing rank."""
+    done = mpirun("dem_check.py", px * pz, px, pz, steps)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f"ok {px}x{pz}" in done.stdout
+    assert int(done.stdout.split("moving, ")[1].split()[0]) > 0  # spheres changed rank
