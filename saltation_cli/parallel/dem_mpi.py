@@ -135,11 +135,13 @@ class DistributedDEM:
         ext_torque: np.ndarray,
         dt_outer: float,
         dt_dem: float | None = None,
+        extra: dict[str, np.ndarray] | None = None,
     ) -> tuple[ParticleState, dict, int]:
         """Advance this rank's spheres (``contact_partner`` in id form) by ``dt_outer``
         [s] with the external loads held fixed; return (the spheres it owns after the
         step, sorted by id, partners in id form; their external loads {"force",
-        "torque"}; the sub-step count). Collective."""
+        "torque"} and the per-sphere arrays of ``extra``, which travel with the spheres
+        that change rank; the sub-step count). Collective."""
         dem = self.dem
         self._dmin = float(owned.diameter.min()) if len(owned) else math.inf
         if dt_dem is None:
@@ -149,7 +151,7 @@ class DistributedDEM:
         rmax = self.comm.allreduce(float(owned.radius.max()) if len(owned) else 0.0, op=_max())
         reach = dem.lub_eps_out * rmax if dem.lub_mu > 0.0 else 0.0
         trigger = 0.5 * (self._skin() - reach)
-        w = self._setup(owned, {"force": ext_force, "torque": ext_torque})
+        w = self._setup(owned, {**(extra or {}), "force": ext_force, "torque": ext_torque})
         for _ in range(n_sub):
             c = w.c
             kick(c.velocity, c.omega, c.contact_force, c.contact_torque, w.f_ext, w.t_ext,
@@ -187,9 +189,10 @@ class DistributedDEM:
         nbr, count, origin, offset = self._lists(c)
         frozen = np.ones(len(c), bool)
         frozen[own] = c.fixed[own]  # ghosts: their owners move them
+        carried = {k: v for k, v in ext.items() if k not in ("force", "torque")}
         return SimpleNamespace(
-            c=c, plan=plan, keep=keep, f_ext=f_ext, t_ext=t_ext, own=own, ghost=ghost, nbr=nbr,
-            count=count, origin=origin, offset=offset, moved=np.zeros(len(c)),
+            carried=carried, c=c, plan=plan, keep=keep, f_ext=f_ext, t_ext=t_ext, own=own,
+            ghost=ghost, nbr=nbr, count=count, origin=origin, offset=offset, moved=np.zeros(len(c)),
             frozen=frozen, a_p=c.contact_partner, a_s=c.contact_spring,
             b_p=np.empty_like(c.contact_partner), b_s=np.empty_like(c.contact_spring),
             v_pred=np.empty_like(c.velocity), w_pred=np.empty_like(c.omega),
@@ -203,7 +206,7 @@ class DistributedDEM:
         partners = partners_to_ids(w.c)
         owned = take(w.c, w.own)
         owned.contact_partner[...] = partners[w.own]
-        return owned, {"force": w.f_ext[w.own], "torque": w.t_ext[w.own]}
+        return owned, {**w.carried, "force": w.f_ext[w.own], "torque": w.t_ext[w.own]}
 
     def _refresh(self, w: SimpleNamespace) -> None:
         """The ghosts' state from their owners (after a drift)."""

@@ -193,7 +193,8 @@ class ParticleExchange:
         ids = np.concatenate([k[0] for k in keys])
         shift = np.concatenate([k[1] for k in keys]).reshape(-1, 3)
         order = np.lexsort((shift[:, 2], shift[:, 0], ids))  # (id, shift) on every rank
-        return GhostPlan(send, shifts, order, ids[order], shift[order])
+        counts = np.array([len(k[0]) for k in keys], dtype=np.int64)
+        return GhostPlan(send, shifts, order, ids[order], shift[order], counts)
 
     def send(self, plan: GhostPlan, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """The ghosts' values of per-owned-sphere ``arrays`` along ``plan``, in the
@@ -202,6 +203,22 @@ class ParticleExchange:
             [{k: v[index] for k, v in arrays.items()} for index in plan.send]
         )
         return {k: np.concatenate([part[k] for part in received])[plan.order] for k in arrays}
+
+    def to_owners(self, plan: GhostPlan, own: np.ndarray, ghosts: np.ndarray) -> np.ndarray:
+        """Per owned sphere, the sum of its values on every rank: ``own`` (owned, ...)
+        this rank's values for its spheres, ``ghosts`` (ghosts, ...) its values for the
+        ghosts of ``plan`` in their order. Each ghost's value goes back to its owner, which
+        adds them to its own rank by rank (and in its send order within a rank): the same
+        sums, in the same order, every run on a process grid (the reverse of
+        :meth:`send`, e.g. the partial loads of spheres cut by block edges). Collective."""
+        arrived = np.empty_like(ghosts)
+        arrived[plan.order] = ghosts  # back in the order they came
+        parts = np.split(arrived, np.cumsum(plan.counts)[:-1])
+        back = self.comm.alltoall(parts)
+        total = np.array(own, dtype=ghosts.dtype, copy=True)
+        for index, values in zip(plan.send, back, strict=True):
+            np.add.at(total, index, values)
+        return total
 
     def ghosts(self, owned: ParticleState, reach: np.ndarray) -> tuple[ParticleState, np.ndarray]:
         """Ghost copies for this rank of the other ranks' spheres (and of its own across
@@ -228,3 +245,4 @@ class GhostPlan:
     order: np.ndarray
     ids: np.ndarray
     shift: np.ndarray
+    counts: np.ndarray  # ghosts that came from each rank

@@ -79,6 +79,18 @@ def inner_fluid_integrals(vel, ghosts, spheres, centres, radii, h, lengths, peri
     return lin, ang
 
 
+def checked_kernel(spacing, kernel: str) -> tuple[np.ndarray, int]:
+    """(the cell sides as an array, the delta kernel's id) of a coupling on a grid of
+    ``spacing`` with the kernel named ``kernel``; a ValueError unless the sides are equal
+    (the markers are laid out for one dx) and the kernel is known."""
+    h = np.asarray(spacing, dtype=float)
+    if np.ptp(h) > 1e-6 * h.max():
+        raise ValueError(f"the immersed boundaries need equal cell sides, got {tuple(h)}")
+    if kernel not in KERNELS:
+        raise ValueError(f"unknown delta kernel {kernel!r}; known: {sorted(KERNELS)}")
+    return h, KERNELS[kernel]
+
+
 class ImmersedSpheres:
     """The spheres as the fluid solver's immersed boundaries, and their motion.
 
@@ -114,12 +126,8 @@ class ImmersedSpheres:
         markers_per_sphere: int | None = None,
         skip_buried: bool = True,
     ) -> None:
-        h = np.asarray(grid.spacing, dtype=float)
-        if np.ptp(h) > 1e-6 * h.max():
-            raise ValueError(f"the immersed boundaries need equal cell sides, got {tuple(h)}")
-        if kernel not in KERNELS:
-            raise ValueError(f"unknown delta kernel {kernel!r}; known: {sorted(KERNELS)}")
-        grid = Domain.of(grid, ghosts=ghost_layers(KERNELS[kernel]))
+        h, kernel_id = checked_kernel(grid.spacing, kernel)
+        grid = Domain.of(grid, ghosts=ghost_layers(kernel_id))
         self.grid = grid
         self.particles = particles
         self.dem = dem

@@ -162,9 +162,27 @@ class MarkerStencils:
         :func:`~saltation_cli.domain.ghosts_for_kernel` ghost layers: the stencils reach
         into them); positions : (M, 3) marker positions; kernel_id : delta kernel id
         (``saltation_cli.kernels.delta.KERNELS``).
+    halo : the halo the forcing fills and accumulates with (default ``Halo(grid)``; a
+        rank's block takes the distributed one).
+    lengths : the lengths of the stencils' periodic axes (default the grid's). A rank's
+        block gives its markers in block coordinates and a split axis its own length:
+        markers inside the block are not wrapped, and their stencils reach into the
+        ghosts unclipped, as across a periodic face.
+    known, first : stencils whose first ``first`` markers are these' first ones (at the
+        same positions): their rows are copied, the others computed.
     """
 
-    def __init__(self, grid: Domain, positions: np.ndarray, kernel_id: int) -> None:
+    def __init__(
+        self,
+        grid: Domain,
+        positions: np.ndarray,
+        kernel_id: int,
+        *,
+        halo: Halo | None = None,
+        lengths=None,
+        known: MarkerStencils | None = None,
+        first: int = 0,
+    ) -> None:
         self.kernel_id = int(kernel_id)
         need = ghost_layers(self.kernel_id)
         if any(grid.periodic) and grid.ghosts < need:
@@ -173,12 +191,12 @@ class MarkerStencils:
                 f" the domain has {grid.ghosts}"
             )
         self.ghosts = int(grid.ghosts)
-        self.halo = Halo(grid)  # built once: the forcing runs every stage
+        self.halo = Halo(grid) if halo is None else halo  # built once: runs every stage
         self.grid_shape = tuple(int(n) for n in grid.shape)
         self._cells_x = int(grid.cells[0])
         self.inv_h = 1.0 / np.asarray(grid.spacing, dtype=float)
         self.periodic = np.asarray(grid.periodic, dtype=np.bool_)
-        self.lengths = np.asarray(grid.lengths, dtype=float)
+        self.lengths = np.asarray(grid.lengths if lengths is None else lengths, dtype=float)
         self._shape = np.asarray(self.grid_shape, dtype=np.int64)
         m = len(positions)
         w = stencil_width(self.kernel_id)
@@ -189,7 +207,13 @@ class MarkerStencils:
         self.start = np.zeros(max(2, self.grid_shape[0] + 1), np.int64)
         self.nslab = 1
         self.slip_force = np.empty((m, 3))  # the sweeps' marker forces (scratch)
-        self.update(positions, 0)
+        if known is None:
+            first = 0
+        else:
+            self.idx[:first] = known.idx[:first]
+            self.wts[:first] = known.wts[:first]
+            self.cnt[:first] = known.cnt[:first]
+        self.update(positions, first)
 
     def __len__(self) -> int:
         return len(self.cnt)
@@ -343,7 +367,9 @@ def direct_forcing(
             break
         # all three components at once (separate arrays: the same as one after the other)
         interpolate_slip(vel, st.idx, st.wts, st.cnt, target, inv_dt, f_l, chunk_max, st.order)
-        history[s] = float(chunk_max.max()) if m else 0.0
+        # on the ranks of a distributed run: the largest slip of all (every rank stops
+        # at the same sweep)
+        history[s] = grid.max_over_ranks(float(chunk_max.max()) if m else 0.0)
         n = s + 1
         if s == sweeps or history[s] <= tolerance:
             break

@@ -1,0 +1,324 @@
+"""The immersed spheres on the ranks of a distributed run: the IBM forcing of each rank's
+block, the loads summed on the spheres' owners, the DEM on the ranks.
+
+The one-process coupling (:class:`~saltation_cli.particles.coupling.ImmersedSpheres`,
+its step and conventions) with the work shared by blocks:
+
+- **Markers by position.** A marker is forced by the rank whose block holds it (its
+  position taken into the box on a periodic axis, against the block edges along x and z:
+  every marker on exactly one rank). A rank lays out the markers of its own spheres and of
+  the ghost copies of those that reach it (centre within ``r + 3 h`` of the block), and
+  keeps the ones in its block, in block coordinates. Their stencils reach into the ghost
+  layers (the same width as across a periodic face): the interpolation reads the
+  neighbours' cells that the halo filled, the spreading writes into the ghosts and the
+  reverse halo (:meth:`~saltation_cli.parallel.halo_mpi.DistributedHalo.accumulate`) adds
+  them to the ranks that own those cells. The bed's markers never move: laid out once;
+  the mobile spheres' every step.
+- **Loads on the owner.** Each rank sums the marker impulses of its markers per sphere,
+  and the inner-fluid integrals over its block's cells per sphere image; the partial sums
+  go to the spheres' owners, which add them rank by rank
+  (:meth:`~saltation_cli.parallel.particle_exchange.ParticleExchange.to_owners`): the
+  same sums in the same order every run on a process grid, whatever the message timing.
+- **The slip.** Every forcing sweep's largest slip is reduced over the ranks, so that a
+  slip tolerance stops every rank at the same sweep.
+- **The motion.** :class:`~saltation_cli.parallel.dem_mpi.DistributedDEM` with the
+  hydrodynamic loads held fixed; the inner-fluid integrals of the last step (``J^n``)
+  travel with a sphere that changes rank.
+
+Against one process the sums differ only in their order (a grid point near a block edge
+receives the increments of both ranks' markers in two parts; a sphere cut by an edge sums
+its loads in two parts): round-off (``tests/parallel/coupled_check.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from saltation_cli.domain import Domain
+from saltation_cli.grid import NO_SLIP
+from saltation_cli.parallel.dem_mpi import DistributedDEM
+from saltation_cli.parallel.particle_exchange import ParticleExchange
+from saltation_cli.particles.coupling import checked_kernel, inner_fluid_integrals
+from saltation_cli.particles.ibm import (
+    MarkerSet,
+    MarkerStencils,
+    direct_forcing,
+    ghost_layers,
+    hydrodynamic_load,
+)
+from saltation_cli.particles.markers import buried_mask, sphere_markers
+from saltation_cli.state import ParticleState
+
+#: What a ghost copy of a sphere carries for the forcing and the integrals.
+_GHOST = ("position", "velocity", "omega", "diameter", "fixed")
+
+
+class DistributedImmersedSpheres:
+    """The spheres of one rank as the flow solver's immersed boundaries, and their motion.
+
+    Parameters
+    ----------
+    domain : the rank's block (:func:`~saltation_cli.parallel.rank_block.rank_domain`,
+        with the immersed boundaries' ghost layers).
+    halo : the block's distributed halo (the flow solver's).
+    owned : the spheres this rank owns (centre in its block), sorted by id, their
+        ``contact_partner`` in id form (``partners_to_ids``) and their contact loads
+        initialised (``DEM.initialize`` of the whole set).
+    exchange : the spheres' ownership and ghosts over the process grid.
+    dem : the :class:`~saltation_cli.parallel.dem_mpi.DistributedDEM` of the mobile
+        spheres (None when every sphere is fixed).
+    rho_f, gravity, kernel, sweeps, slip_tolerance, retraction, markers_per_sphere,
+    skip_buried : as for :class:`~saltation_cli.particles.coupling.ImmersedSpheres`.
+    """
+
+    def __init__(
+        self,
+        domain: Domain,
+        halo,
+        owned: ParticleState,
+        exchange: ParticleExchange,
+        dem: DistributedDEM | None = None,
+        *,
+        rho_f: float,
+        gravity=(0.0, 0.0, 0.0),
+        kernel: str = "roma3",
+        sweeps: int = 3,
+        slip_tolerance: float | None = None,
+        retraction: float = 0.0,
+        markers_per_sphere: int | None = None,
+        skip_buried: bool = True,
+    ) -> None:
+        h, self.kernel_id = checked_kernel(domain.spacing, kernel)
+        if domain.ghosts < ghost_layers(self.kernel_id):
+            raise ValueError(
+                f"the {kernel} kernel needs {ghost_layers(self.kernel_id)} ghost layers"
+            )
+        self.grid = domain
+        self.halo = halo
+        self.exchange = exchange
+        self.comm = exchange.comm
+        self.dem = dem
+        self.particles = owned
+        self.rho_f = float(rho_f)
+        self.gravity = np.asarray(gravity, dtype=float)
+        self.sweeps = int(sweeps)
+        self.tolerance = 0.0 if slip_tolerance is None else float(slip_tolerance)
+        self.h = h
+        self.lengths = np.asarray(domain.lengths, dtype=float)
+        self.periodic = np.asarray(domain.periodic, dtype=np.bool_)
+        self._retraction = float(retraction)
+        self._count = markers_per_sphere
+        self._layouts: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        d = exchange.decomposition
+        ix, iz = d.coords(self.comm.Get_rank())
+        edges = exchange.edges
+        self.split = np.array([d.px > 1, False, d.pz > 1])
+        self.low = np.array([edges[0][ix], 0.0, edges[2][iz]])
+        self.high = np.array([edges[0][ix + 1], self.lengths[1], edges[2][iz + 1]])
+        # the stencils' geometry in block coordinates: a split axis is a periodic axis of
+        # the block's length (its markers lie inside: nothing is wrapped, and nothing
+        # clipped: their stencils reach into the ghosts the halo fills)
+        self._stencil_lengths = np.where(self.split, self.high - self.low, self.lengths)
+        self._wall_y = 0.0 if domain.faces[2] == NO_SLIP else None
+        self.max_slip = 0.0
+        self.sweeps_done = 0
+        self._take_ghosts()
+        self._bed = self._bed_markers(bool(skip_buried))
+        self._lay_out_markers(None)
+        self._impulse = np.zeros((len(self._markers), 3))
+        self._inner_lin = np.zeros((len(owned), 3))
+        self._inner_ang = np.zeros((len(owned), 3))
+
+    # -- the spheres a rank sees ----------------------------------------------------------
+    def _take_ghosts(self) -> None:
+        """The owned spheres and the ghost copies of those reaching the block (every image
+        with its shift): ``self._entries``, the owned first (collective)."""
+        own = self.particles
+        reach = own.radius + 3.0 * float(self.h.max())
+        self._plan = self.exchange.ghost_plan(own, reach)
+        got = self.exchange.send(self._plan, {n: getattr(own, n) for n in _GHOST})
+        e = {n: np.concatenate([getattr(own, n), got[n]]) for n in _GHOST}
+        e["ids"] = np.concatenate([own.ids, self._plan.ids])
+        e["shift"] = np.concatenate([np.zeros((len(own), 3)), self._plan.shift])
+        e["radius"] = 0.5 * e["diameter"]
+        ids, first = np.unique(e["ids"], return_index=True)  # the owned entry comes first
+        self._entries = e
+        self._sphere_ids, self._sphere_entry = ids, first
+
+    def _entry_of(self, ids: np.ndarray) -> np.ndarray:
+        """The entry standing for each sphere id (its first: the owned one if owned)."""
+        where = np.searchsorted(self._sphere_ids, ids)
+        return self._sphere_entry[where]
+
+    def _layout(self, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """(offsets, weights) of a sphere's markers (by radius: the same for all alike)."""
+        if radius not in self._layouts:
+            self._layouts[radius] = sphere_markers(
+                radius, float(self.h[0]), count=self._count, retraction=self._retraction
+            )
+        return self._layouts[radius]
+
+    def _markers_of(self, spheres: np.ndarray) -> dict[str, np.ndarray]:
+        """The markers in this block of the entries ``spheres`` (each sphere once, at its
+        owner's position): block positions, weights, offsets, sphere ids, and the unwrapped
+        absolute positions."""
+        e = self._entries
+        parts = [self._layout(float(e["radius"][s])) for s in spheres]
+        if not parts:
+            z3 = np.zeros((0, 3))
+            return {"local": z3, "weights": np.zeros(0), "offsets": z3,
+                    "ids": np.zeros(0, np.int64), "absolute": z3}  # fmt: skip
+        offsets = np.concatenate([p[0] for p in parts])
+        weights = np.concatenate([p[1] for p in parts])
+        sphere = np.repeat(spheres, [len(p[1]) for p in parts])
+        absolute = e["position"][sphere] + offsets
+        box = absolute.copy()
+        for a in np.flatnonzero(self.periodic):  # into the box, as on one process
+            box[:, a] = np.mod(box[:, a], self.lengths[a])
+            box[box[:, a] >= self.lengths[a], a] = 0.0
+        inside = np.ones(len(box), bool)
+        for a in np.flatnonzero(self.split):
+            inside &= (box[:, a] >= self.low[a]) & (box[:, a] < self.high[a])
+        local = box[inside] - np.where(self.split, self.low, 0.0)
+        for a in np.flatnonzero(self.split):  # rounding must not take one outside
+            np.clip(local[:, a], 0.0, np.nextafter(self._stencil_lengths[a], 0.0), local[:, a])
+        return {
+            "local": local, "weights": weights[inside], "offsets": offsets[inside],
+            "ids": e["ids"][sphere[inside]], "absolute": absolute[inside],
+        }  # fmt: skip
+
+    def _bed_markers(self, skip_buried: bool) -> dict[str, np.ndarray]:
+        """The fixed spheres' markers in this block, laid out once (sorted by cell), those
+        inside another fixed sphere or below the bed wall left out when asked."""
+        e = self._entries
+        fixed = self._sphere_entry[e["fixed"][self._sphere_entry]]
+        m = self._markers_of(fixed)
+        if skip_buried and len(m["ids"]):
+            owner = np.searchsorted(e["ids"][fixed], m["ids"])
+            buried = buried_mask(
+                e["position"][fixed], e["radius"][fixed], m["absolute"], owner,
+                self._wall_y, tuple(bool(p) for p in self.periodic), self.lengths,
+            )  # fmt: skip
+            m = {k: v[~buried] for k, v in m.items()}
+        cell = np.floor(m["local"] / self.h).astype(np.int64)
+        order = np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))
+        return {k: v[order] for k, v in m.items()}
+
+    def _lay_out_markers(self, known: MarkerStencils | None) -> None:
+        """The markers of this step: the bed's and the mobile spheres' at their current
+        positions, their target velocities ``u_p + omega_p x r_l`` and stencils."""
+        e = self._entries
+        mobile = self._sphere_entry[~e["fixed"][self._sphere_entry]]
+        m = self._markers_of(mobile)
+        bed = self._bed
+        self.n_fixed_markers = len(bed["ids"])
+        ids = np.concatenate([bed["ids"], m["ids"]])
+        self._markers = MarkerSet(
+            np.ascontiguousarray(np.concatenate([bed["local"], m["local"]])),
+            np.concatenate([bed["weights"], m["weights"]]),
+            self._entry_of(ids).astype(np.int64),
+            np.ascontiguousarray(np.concatenate([bed["offsets"], m["offsets"]])),
+        )
+        ms = self._markers
+        self._target = np.ascontiguousarray(
+            e["velocity"][ms.owner] + np.cross(e["omega"][ms.owner], ms.offsets)
+        )
+        self._stencils = MarkerStencils(
+            self.grid, ms.positions, self.kernel_id, halo=self.halo,
+            lengths=self._stencil_lengths, known=known, first=self.n_fixed_markers,
+        )  # fmt: skip
+
+    # -- the loads ------------------------------------------------------------------------
+    def _inner_partials(self, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per entry, the inner-fluid integrals over this block's cells (zero for the
+        fixed): each image at its shifted centre in block coordinates."""
+        e = self._entries
+        mobile = np.flatnonzero(~e["fixed"]).astype(np.int64)
+        centres = e["position"] + e["shift"] - np.where(self.split, self.low, 0.0)
+        lin, ang = inner_fluid_integrals(
+            vel, self.grid.ghosts, mobile, centres, e["radius"], self.h, self.lengths,
+            self.periodic & ~self.split,
+        )  # fmt: skip
+        out_lin = np.zeros((len(e["ids"]), 3))
+        out_ang = np.zeros_like(out_lin)
+        out_lin[mobile], out_ang[mobile] = lin, ang
+        return out_lin, out_ang
+
+    def _summed(self, *per_entry: np.ndarray) -> list[np.ndarray]:
+        """Per owned sphere, the sums over the ranks of per-entry (E, 3) arrays."""
+        n = len(self.particles)
+        values = np.concatenate(per_entry, axis=1)
+        total = self.exchange.to_owners(self._plan, values[:n], values[n:])
+        return [total[:, 3 * k : 3 * k + 3] for k in range(len(per_entry))]
+
+    def _inner(self, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lin, ang = self._summed(*self._inner_partials(vel))
+        return lin, ang
+
+    # -- the hooks ------------------------------------------------------------------------
+    def start(self, vel: np.ndarray) -> None:
+        """Take the inner-fluid integrals of the initial field (before the first step;
+        collective)."""
+        self._inner_lin, self._inner_ang = self._inner(vel)
+
+    def force(self, vel: np.ndarray, dt: float) -> None:
+        """Direct forcing of the block's predictor ``vel`` over ``dt`` (collective)."""
+        res = direct_forcing(
+            vel, self.grid, self._markers, self._target, dt, self.sweeps, self.kernel_id,
+            None, self.tolerance, stencils=self._stencils, measure_last=False,
+            full_halo=False,
+        )  # fmt: skip
+        self._impulse += np.multiply(res.marker_force, dt, out=res.marker_force)
+        self.max_slip = res.max_slip
+        self.sweeps_done = res.sweeps_done
+
+    def after_fluid_step(self, vel: np.ndarray, dt: float) -> int:
+        """The loads of the step just taken on this rank's spheres, then their motion over
+        ``dt`` (their owners may change); returns the DEM sub-step count. Collective."""
+        p = self.particles
+        e = self._entries
+        force, torque = hydrodynamic_load(
+            self._impulse, self._markers, len(e["ids"]), rho_f=self.rho_f / dt
+        )
+        mobile = not bool(self.comm.allreduce(bool(p.fixed.all()), op=_land()))
+        parts = [force, torque]
+        if mobile:
+            parts += list(self._inner_partials(vel))
+        sums = self._summed(*parts)
+        force, torque = sums[0], sums[1]
+        if mobile:
+            lin, ang = sums[2], sums[3]
+            mob = ~p.fixed
+            force[mob] += self.rho_f * (lin[mob] - self._inner_lin[mob]) / dt
+            torque[mob] += self.rho_f * (ang[mob] - self._inner_ang[mob]) / dt
+            self._inner_lin, self._inner_ang = lin, ang
+        p.hydro_force[...] = force
+        p.hydro_torque[...] = torque
+        if not mobile:
+            self._impulse[...] = 0.0
+            return 0
+        submerged = p.mass * (1.0 - self.rho_f / p.density)  # (rho_p - rho_f) V
+        force = force + np.where(p.fixed, 0.0, submerged)[:, None] * self.gravity
+        owned, carried, substeps = self.dem.advance(
+            p, force, torque, dt, extra={"inner_lin": self._inner_lin, "inner_ang": self._inner_ang}
+        )  # fmt: skip
+        self.particles = owned
+        self._inner_lin, self._inner_ang = carried["inner_lin"], carried["inner_ang"]
+        self._take_ghosts()
+        known = self._stencils
+        self._lay_out_markers(known)
+        self._impulse = np.zeros((len(self._markers), 3))
+        return substeps
+
+    # -- what the owner sums -------------------------------------------------------------
+    @property
+    def inner_momentum(self) -> np.ndarray:
+        """(owned, 3) rho_f J: the fluid momentum counted inside each owned sphere [kg m/s]
+        (zero for the fixed)."""
+        return self.rho_f * self._inner_lin
+
+
+def _land():
+    from mpi4py import MPI
+
+    return MPI.LAND
