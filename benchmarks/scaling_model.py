@@ -16,8 +16,27 @@ from __future__ import annotations
 
 C_NS = 50.3  # ns/cell/step of one core (bench fluid 256x128x128, 1 rank x 1 thread)
 # per flow: component fills of the halo per step, ghost width, compute relative to C_NS
-# (laden: the IBM forcing, loads and DEM, 1.8-2.3x the single-phase step in bench ibm)
-FLOWS = {"single-phase": (10, 1, 1.0), "laden (3 IBM sweeps)": (28, 2, 2.0)}
+# (laden: the IBM forcing, loads and DEM; 2.43x the single-phase step measured on the
+# paper's own grid and bed on 2 ranks, 7.23 s against 2.97 s, 2026-12-21)
+LADEN = 2.43
+FLOWS = {"single-phase": (10, 1, 1.0), "laden (3 IBM sweeps)": (28, 2, LADEN)}
+# the spheres' messages: collectives per laden step (IBM ghosts, plan and loads back: 3;
+# DEM migration, plan and ghosts: 3; per DEM sub-step a ghost refresh and a reduction,
+# 8 sub-steps in the paper's case: 16), each an mpi4py all-to-all of Python objects
+# reaching every rank: (P - 1) messages at ALPHA_OBJECT each (pickling included; an
+# assumption, not measured at scale)
+PARTICLE_COLLECTIVES = 22
+ALPHA_OBJECT = 5e-6
+# the paper's pipeline (cases/paper.toml, saltate validate): steps per phase, grid, and
+# whether the spheres move (held bed: forcing only; counted as a laden step, an upper
+# bound)
+PIPELINE = [
+    ("les_spinup", 346_873, (480, 80, 320)),
+    ("dns_develop", 231_249, (960, 160, 640)),
+    ("statistics (single-phase)", 115_625, (960, 160, 640)),
+    ("release", 69_375, (960, 160, 640)),
+    ("statistics (two-phase)", 69_375, (960, 160, 640)),
+]
 NETWORKS = {
     # per-rank bandwidth [B/s] and latency [s]
     "measured here (shared memory, packing included)": (1.2e9, 2e-6),
@@ -65,5 +84,35 @@ def main() -> None:
                           f" {100 * eff:.0f} % |")  # fmt: skip
 
 
+def particle_seconds(ranks: int, neighbours: bool = False) -> float:
+    """The spheres' collectives of one laden step on ``ranks`` ranks (``neighbours``:
+    were they exchanged with the 8 neighbour ranks only)."""
+    peers = min(ranks - 1, 8) if neighbours else ranks - 1
+    return PARTICLE_COLLECTIVES * peers * ALPHA_OBJECT
+
+
+def pipeline(neighbours: bool = False) -> None:
+    """The paper's whole pipeline on 150 (15 x 10) and 600 (30 x 20) ranks: every step
+    laden (the bed is held in the phases before the release), the LES grid split alike."""
+    fills, ghosts, work = FLOWS["laden (3 IBM sweeps)"]
+    how = "the 8 neighbours only" if neighbours else "every rank (as now)"
+    for network, (beta, alpha) in NETWORKS.items():
+        print(f"\n{network}: the paper's pipeline, spheres' messages to {how}")
+        print("| phase | steps | grid | 15x10 ms/step | 15x10 h | 30x20 ms/step | 30x20 h |")
+        print("|---|--:|---|--:|--:|--:|--:|")
+        total = {150: 0.0, 600: 0.0}
+        for phase, steps, cells in PIPELINE:
+            row = []
+            for (px, pz), ranks in (((15, 10), 150), ((30, 20), 600)):
+                c, h, t, _, _ = step_seconds(cells, px, pz, ghosts, fills, beta, alpha, work)
+                step = c + h + t + particle_seconds(ranks, neighbours)
+                total[ranks] += steps * step
+                row.append(f"{1e3 * step:.1f} | {steps * step / 3600:.1f}")
+            print(f"| {phase} | {steps} | {'x'.join(map(str, cells))} | {' | '.join(row)} |")
+        print(f"| whole pipeline | | | | {total[150] / 3600:.0f} | | {total[600] / 3600:.0f} |")
+
+
 if __name__ == "__main__":
     main()
+    pipeline()
+    pipeline(neighbours=True)

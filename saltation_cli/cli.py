@@ -458,9 +458,16 @@ def bench(
     ] = 10,
     scheme: Annotated[str, typer.Option("--scheme", help="ab2 or rk3")] = "ab2",
     threads: Annotated[int, typer.Option("--threads", min=0, help="threads; 0 all")] = 0,
+    case: Annotated[
+        Path | None,
+        typer.Option("--case", help="ibm: the laden step of this case's DNS grid and bed"),
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Measure the cost of the solver parts (ns per cell per step, bytes per cell).
+
+    Under ``mpiexec -n N``, ``fluid`` and ``ibm`` run on N ranks; ``ibm --case CASE``
+    times the laden step of the case's own DNS grid and bed (e.g. the paper's).
 
     Beside the figures, the host's triad bandwidth and gather costs, measured in the same
     process, and (fluid, ibm) the step against its bandwidth floor.
@@ -487,6 +494,11 @@ def bench(
         if scheme not in ("ab2", "rk3"):
             console.err.print(f"[bold red]error[/]: --scheme: expected ab2 or rk3, got {scheme!r}")
             raise typer.Exit(EXIT_BAD_INPUT)
+        from saltation_cli.parallel.launch import launched_ranks
+
+        if launched_ranks() > 1 or case is not None:
+            _bench_ibm_distributed(steps, scheme, threads, case, as_json)
+            return
         from saltation_cli.bench.ibm import run_ibm_bench
 
         n = _set_threads(threads)
@@ -512,6 +524,9 @@ def bench(
         )
         console.out.print(f"{line} (single-phase step)", markup=False)
         return
+    if case is not None:
+        console.err.print("[bold red]error[/]: --case: only for bench ibm")
+        raise typer.Exit(EXIT_BAD_INPUT)
     if target != "fluid":
         console.err.print(f"[bold red]error[/]: bench: expected fluid, dem or ibm, got {target!r}")
         raise typer.Exit(EXIT_BAD_INPUT)
@@ -559,27 +574,88 @@ def bench(
     )
 
 
-def _bench_fluid_distributed(cells, steps: int, scheme: str, threads: int, as_json: bool):
-    """``saltate bench fluid`` under mpiexec: every rank measures, rank 0 prints."""
+def _bench_on_ranks(run, key: str | None, threads: int, as_json: bool):
+    """A benchmark on the ranks: ``run(threads per rank)`` (a process grid that does not
+    fit: exit 2 naming ``key``, or the error's own key), the JSON on rank 0. Returns
+    (result, threads) where rank 0 is to print it, None where nothing is left to do."""
     import numba
 
-    from saltation_cli.bench.fluid_mpi import run_distributed_fluid_bench
-    from saltation_cli.bench.machine import host_line
     from saltation_cli.parallel.decomposition import DecompositionError
     from saltation_cli.parallel.launch import threads_per_rank
 
     cores = numba.config.NUMBA_NUM_THREADS
     n = threads_per_rank(cores) if threads == 0 else min(threads, cores)
     try:
-        res = run_distributed_fluid_bench(cells, steps, scheme, n)
+        res = run(n)
     except DecompositionError as exc:
-        console.err.print(f"[bold red]error[/]: --grid: {exc.reason}")
+        console.err.print(f"[bold red]error[/]: {key or exc.key}: {exc.reason}")
         raise typer.Exit(EXIT_BAD_INPUT) from None
     if res is None:  # not rank 0
-        return
+        return None
     if as_json:
         _emit_json(res.as_dict())
+        return None
+    return res, n
+
+
+def _bench_ibm_distributed(steps: int, scheme: str, threads: int, case, as_json: bool):
+    """``saltate bench ibm`` under mpiexec (or with ``--case``): every rank measures,
+    rank 0 prints."""
+
+    from saltation_cli.bench.machine import host_line
+
+    try:
+        import mpi4py  # noqa: F401
+    except ImportError:
+        console.err.print(
+            "[bold red]error[/]: --case: the laden step of a case runs through mpi4py"
+            " (pip install 'saltate[mpi]')"
+        )
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+    from saltation_cli.bench.ibm_mpi import run_distributed_ibm_bench
+
+    if case is not None and not case.is_file():
+        console.err.print(f"[bold red]error[/]: --case: no file {case}")
+        raise typer.Exit(EXIT_BAD_INPUT)
+    done = _bench_on_ranks(
+        lambda n: run_distributed_ibm_bench(steps, n, scheme, case), None, threads, as_json
+    )
+    if done is None:
         return
+    res, n = done
+    px, pz = res.process_grid
+    gib = 1.0 / 2**30
+    line = (
+        f"ibm {scheme}, {res.case} {'x'.join(map(str, res.cells))} ({res.spheres} spheres,"
+        f" {res.mobile} mobile, {res.markers} markers) on {res.ranks} ranks ({px} x {pz})"
+        f" x {n} thread(s): {res.seconds_per_step:.3g} s/step,"
+        f" laden step {res.ns_per_cell_step_laden:.1f} ns/cell/step"
+    )
+    if res.ratio is not None:
+        line += f", single-phase {res.ns_per_cell_step_single_phase:.1f} ({res.ratio:.2f}x)"
+    console.out.print(line)
+    for part, sec in res.split_seconds_per_step.items():
+        console.out.print(f"  {part:30s} {sec:8.3f} s/step")
+    console.out.print(
+        f"  spheres per rank {res.spheres_per_rank}, markers per rank {res.markers_per_rank},"
+        f" peak memory per rank {[round(r * gib, 2) for r in res.peak_rss_bytes_per_rank]}"
+        f" GiB; set-up {res.setup_seconds:.1f} s"
+    )
+    console.out.print(host_line(res.machine), markup=False)
+
+
+def _bench_fluid_distributed(cells, steps: int, scheme: str, threads: int, as_json: bool):
+    """``saltate bench fluid`` under mpiexec: every rank measures, rank 0 prints."""
+
+    from saltation_cli.bench.fluid_mpi import run_distributed_fluid_bench
+    from saltation_cli.bench.machine import host_line
+
+    done = _bench_on_ranks(
+        lambda n: run_distributed_fluid_bench(cells, steps, scheme, n), "--grid", threads, as_json
+    )
+    if done is None:
+        return
+    res, n = done
     px, pz = res.process_grid
     mb = 1.0 / 2**20
     console.out.print(

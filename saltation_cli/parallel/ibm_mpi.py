@@ -144,18 +144,20 @@ class DistributedImmersedSpheres:
         ids, first = np.unique(e["ids"], return_index=True)  # the owned entry comes first
         self._entries = e
         self._sphere_ids, self._sphere_entry = ids, first
+        self._entry_table = np.full(int(ids.max(initial=-1)) + 1, -1, np.int64)
+        self._entry_table[ids] = first
 
     def _entry_of(self, ids: np.ndarray) -> np.ndarray:
         """The entry standing for each sphere id (its first: the owned one if owned)."""
-        where = np.searchsorted(self._sphere_ids, ids)
-        return self._sphere_entry[where]
+        return self._entry_table[ids]
 
     def _layout(self, radius: float) -> tuple[np.ndarray, np.ndarray]:
         """(offsets, weights) of a sphere's markers (by radius: the same for all alike)."""
         if radius not in self._layouts:
-            self._layouts[radius] = sphere_markers(
+            offsets, weights = sphere_markers(
                 radius, float(self.h[0]), count=self._count, retraction=self._retraction
             )
+            self._layouts[radius] = (offsets, weights)
         return self._layouts[radius]
 
     def _markers_of(self, spheres: np.ndarray) -> dict[str, np.ndarray]:
@@ -200,8 +202,14 @@ class DistributedImmersedSpheres:
                 self._wall_y, tuple(bool(p) for p in self.periodic), self.lengths,
             )  # fmt: skip
             m = {k: v[~buried] for k, v in m.items()}
+        return self._by_cell(m)
+
+    def _by_cell(self, m: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The markers ``m`` sorted by cell (x, then y, then z): the forcing's loops then
+        walk the field in its memory order."""
         cell = np.floor(m["local"] / self.h).astype(np.int64)
-        order = np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))
+        n = np.asarray(self.grid.cells, dtype=np.int64) + 2  # a marker may round to n
+        order = np.argsort((cell[:, 0] * n[1] + cell[:, 1]) * n[2] + cell[:, 2], kind="stable")
         return {k: v[order] for k, v in m.items()}
 
     def _lay_out_markers(self, known: MarkerStencils | None) -> None:
@@ -209,7 +217,7 @@ class DistributedImmersedSpheres:
         positions, their target velocities ``u_p + omega_p x r_l`` and stencils."""
         e = self._entries
         mobile = self._sphere_entry[~e["fixed"][self._sphere_entry]]
-        m = self._markers_of(mobile)
+        m = self._by_cell(self._markers_of(mobile))
         bed = self._bed
         self.n_fixed_markers = len(bed["ids"])
         ids = np.concatenate([bed["ids"], m["ids"]])

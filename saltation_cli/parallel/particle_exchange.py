@@ -25,6 +25,7 @@ thousand spheres a step); the arrays travel as they are (no change of a bit).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -119,7 +120,15 @@ class ParticleExchange:
         self.comm = comm
         self.edges = block_edges(decomposition, lengths)
         self.counts = {0: decomposition.px, 2: decomposition.pz}
+        #: the time spent in the exchanges' messages so far [s]
         self.seconds = 0.0
+
+    def _alltoall(self, parts: list) -> list:
+        """``comm.alltoall``, its time added to ``seconds`` (for the benchmarks)."""
+        t0 = time.perf_counter()
+        out = self.comm.alltoall(parts)
+        self.seconds += time.perf_counter() - t0
+        return out
 
     # -- ownership ------------------------------------------------------------------------
     def owners(self, position: np.ndarray) -> np.ndarray:
@@ -142,7 +151,7 @@ class ParticleExchange:
             part = {name: getattr(state, name)[mask] for name in STATE_ARRAYS}
             part |= {f"extra.{k}": v[mask] for k, v in extra.items()}
             outgoing.append(part)
-        received = self.comm.alltoall(outgoing)
+        received = self._alltoall(outgoing)
         moved = {k: np.concatenate([part.pop(f"extra.{k}") for part in received]) for k in extra}
         mine = concatenate([ParticleState(**part) for part in received])
         order = np.argsort(mine.ids, kind="stable")
@@ -189,7 +198,7 @@ class ParticleExchange:
                     moves.append(np.tile([sx, 0.0, sz], (sel.size, 1)))
             send.append(np.concatenate(picks) if picks else np.zeros(0, np.int64))
             shifts.append(np.concatenate(moves) if moves else np.zeros((0, 3)))
-        keys = self.comm.alltoall([(owned.ids[i], sh) for i, sh in zip(send, shifts, strict=True)])
+        keys = self._alltoall([(owned.ids[i], sh) for i, sh in zip(send, shifts, strict=True)])
         ids = np.concatenate([k[0] for k in keys])
         shift = np.concatenate([k[1] for k in keys]).reshape(-1, 3)
         order = np.lexsort((shift[:, 2], shift[:, 0], ids))  # (id, shift) on every rank
@@ -199,9 +208,7 @@ class ParticleExchange:
     def send(self, plan: GhostPlan, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """The ghosts' values of per-owned-sphere ``arrays`` along ``plan``, in the
         ghosts' order (positions are sent as they are: add ``plan.shift``). Collective."""
-        received = self.comm.alltoall(
-            [{k: v[index] for k, v in arrays.items()} for index in plan.send]
-        )
+        received = self._alltoall([{k: v[index] for k, v in arrays.items()} for index in plan.send])
         return {k: np.concatenate([part[k] for part in received])[plan.order] for k in arrays}
 
     def to_owners(self, plan: GhostPlan, own: np.ndarray, ghosts: np.ndarray) -> np.ndarray:
@@ -214,7 +221,7 @@ class ParticleExchange:
         arrived = np.empty_like(ghosts)
         arrived[plan.order] = ghosts  # back in the order they came
         parts = np.split(arrived, np.cumsum(plan.counts)[:-1])
-        back = self.comm.alltoall(parts)
+        back = self._alltoall(parts)
         total = np.array(own, dtype=ghosts.dtype, copy=True)
         for index, values in zip(plan.send, back, strict=True):
             np.add.at(total, index, values)

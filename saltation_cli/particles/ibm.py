@@ -169,7 +169,8 @@ class MarkerStencils:
         markers inside the block are not wrapped, and their stencils reach into the
         ghosts unclipped, as across a periodic face.
     known, first : stencils whose first ``first`` markers are these' first ones (at the
-        same positions): their rows are copied, the others computed.
+        same positions): their rows are kept, the others computed. These stencils take
+        over ``known``'s arrays when they have room (``known`` is then not to be used).
     """
 
     def __init__(
@@ -200,20 +201,29 @@ class MarkerStencils:
         self._shape = np.asarray(self.grid_shape, dtype=np.int64)
         m = len(positions)
         w = stencil_width(self.kernel_id)
-        self.idx = np.zeros((m, 6, w), np.uint32)
-        self.wts = np.zeros((m, 6, w))
-        self.cnt = np.zeros((m, 6), np.uint8)  # points per row (<= 6)
+        if known is not None and known._capacity >= m and known.idx.shape[2] == w:
+            # the known markers' rows stay where they are (nothing copied)
+            self._capacity, buffers = known._capacity, known._buffers
+        else:
+            # a set that changes size every step (a rank's share of the moving markers)
+            # gets room to grow
+            self._capacity = m if known is None else m + m // 8 + 64
+            c = self._capacity
+            buffers = (
+                np.zeros((c, 6, w), np.uint32),
+                np.zeros((c, 6, w)),
+                np.zeros((c, 6), np.uint8),  # points per row (<= 6)
+                np.empty((c, 3)),  # the sweeps' marker forces (scratch)
+            )
+            if known is not None:
+                for new, old in zip(buffers[:3], (known.idx, known.wts, known.cnt), strict=True):
+                    new[:first] = old[:first]
+        self._buffers = buffers
+        self.idx, self.wts, self.cnt, self.slip_force = (b[:m] for b in buffers)
         self.order = np.arange(m, dtype=np.int64)
         self.start = np.zeros(max(2, self.grid_shape[0] + 1), np.int64)
         self.nslab = 1
-        self.slip_force = np.empty((m, 3))  # the sweeps' marker forces (scratch)
-        if known is None:
-            first = 0
-        else:
-            self.idx[:first] = known.idx[:first]
-            self.wts[:first] = known.wts[:first]
-            self.cnt[:first] = known.cnt[:first]
-        self.update(positions, first)
+        self.update(positions, 0 if known is None else first)
 
     def __len__(self) -> int:
         return len(self.cnt)

@@ -135,6 +135,16 @@ def test_bench_bad_grid_is_bad_input():
     assert runner.invoke(app, ["bench", "fluid", "--grid", "12x3"]).exit_code == 2
 
 
+def test_bench_case_is_for_ibm_and_must_exist(tmp_path):
+    """``--case`` names the case of ``bench ibm``: elsewhere, or a missing file, exit 2
+    naming the option (nothing measured)."""
+    other = runner.invoke(app, ["bench", "fluid", "--case", str(tmp_path / "c.toml")])
+    assert other.exit_code == 2 and "--case" in other.output
+    pytest.importorskip("mpi4py")
+    missing = runner.invoke(app, ["bench", "ibm", "--case", str(tmp_path / "none.toml")])
+    assert missing.exit_code == 2 and "--case: no file" in missing.output
+
+
 def test_verify_text_output_keeps_the_units_in_brackets(tmp_path, monkeypatch):
     """Quantities such as 'speed [m/s]' are printed as written (not taken for markup)."""
     from saltation_cli.verify import cases
