@@ -41,19 +41,11 @@ def world():
 
 
 def rank_problems(rc, ranks: int) -> list[Problem]:
-    """What stops the case running on ``ranks`` ranks: spheres (one process runs them
-    for now) and a process grid that does not fit the DNS or the LES grid."""
+    """What stops the case running on ``ranks`` ranks: a process grid that does not fit
+    the DNS or the LES grid."""
     from saltation_cli.model import ghost_width
     from saltation_cli.parallel.decomposition import DecompositionError, decomposition_for
 
-    if rc.case.particles is not None:
-        return [
-            Problem(
-                "particles",
-                f"a case with spheres runs on one process for now, not on {ranks} ranks"
-                " (start it without mpiexec; the distributed flow runs single-phase cases)",
-            )
-        ]
     grids = [tuple(rc.dns_cells)]
     if any(p.kind == "les_spinup" for p in rc.case.phases):
         grids.append(tuple(rc.les_cells))

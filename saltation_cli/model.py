@@ -158,6 +158,7 @@ class ParticleFluidModel(FluidModel):
     free_fixed: np.ndarray | None = None
     held: bool = False
     rc: ResolvedCase | None = None
+    comm: object | None = None
 
     def step(self, dt: float) -> None:
         """The fluid step with the immersed-boundary forcing, then the particles' step."""
@@ -184,7 +185,9 @@ class ParticleFluidModel(FluidModel):
         """
         self.particles.fixed[...] = self.free_fixed
         self.held = False
-        self.coupling = couple(self.rc, self.solver.domain, self.state, self.particles, layout)
+        self.coupling = couple(
+            self.rc, self.solver.domain, self.state, self.particles, layout, halo=self.solver.halo
+        )
         self.solver = self.solver.with_immersed(self.coupling)
 
     @classmethod
@@ -198,21 +201,28 @@ class ParticleFluidModel(FluidModel):
         particles: ParticleState | None = None,
         hold: bool = False,
         layout: np.ndarray | None = None,
+        comm=None,
     ) -> ParticleFluidModel:
         """Fluid model, spheres (:func:`~saltation_cli.bed.build.build_bed`), DEM, coupling.
 
         ``particles``: the spheres to use (a bed built before, or a checkpoint's) instead
         of building the case's bed; their ``fixed`` is the case's mask. ``hold``: keep
         every sphere fixed until :meth:`release`. ``layout``: see :meth:`release`.
+        ``comm``: the ranks of a distributed run: the flow is this rank's block
+        (:meth:`FluidModel.from_case`) and the spheres are shared by position
+        (:mod:`saltation_cli.parallel.ibm_mpi`); ``particles`` is then the whole set, alike
+        on every rank, brought up to date after every step.
         """
-        fluid = FluidModel.from_case(rc, cells=cells, les=les, workers=workers)
+        fluid = FluidModel.from_case(rc, cells=cells, les=les, workers=workers, comm=comm)
         if particles is None:
             spheres, fixed = build_bed(rc)
             particles = particle_state(rc, spheres.position, spheres.diameter, fixed)
         free_fixed = particles.fixed.copy()
         if hold:
             particles.fixed[...] = True
-        coupling = couple(rc, fluid.solver.domain, fluid.state, particles, layout)
+        coupling = couple(
+            rc, fluid.solver.domain, fluid.state, particles, layout, halo=fluid.solver.halo
+        )
         return cls(
             fluid.grid,
             fluid.solver.with_immersed(coupling),
@@ -222,6 +232,7 @@ class ParticleFluidModel(FluidModel):
             free_fixed=free_fixed,
             held=hold,
             rc=rc,
+            comm=comm,
         )
 
 
@@ -231,55 +242,100 @@ def couple(
     state: FlowState,
     particles: ParticleState,
     layout=None,
-) -> ImmersedSpheres:
+    *,
+    halo=None,
+):
     """The DEM (for mobile spheres) and the IBM coupling of ``particles`` to the flow on
     ``grid``, started on ``state``'s velocity (a solver takes it as its immersed forcing:
     :meth:`~saltation_cli.fluid.navier_stokes.FluidSolver.with_immersed`).
 
     The markers are laid out at ``layout`` (positions; default: the particles' own) and
     then moved to the particles' positions: a coupling rebuilt from a checkpoint keeps the
-    marker order of the one it continues.
+    marker order of the one it continues. On a rank's block of a distributed run
+    (``grid.comm``, ``halo`` its distributed halo) the coupling of the ranks
+    (:func:`couple_on_ranks`).
     """
-    case = rc.case
-    material = case.particles.material
-    rho_f = case.fluid.density
-    dem = None
-    if not particles.fixed.all():
-        u_ref, _ = velocity_scale(case, rc.scales)
-        dem = DEM(
-            tuple(case.domain.lengths),
-            grid.faces,
-            ContactMaterial.from_config(material),
-            impact_speed=max(2.0 * (u_ref or 0.0), 1.0e-3),
-            steps_per_contact=case.numerics.dem_steps_per_contact,
-            fluid_viscosity=rho_f * case.fluid.kinematic_viscosity,
-        )
-    ibm = case.ibm
-    tolerance = None
-    if ibm.slip_tolerance is not None:
-        scale = ibm.velocity_scale or rc.scales.u_tau
-        tolerance = ibm.slip_tolerance * scale
+    if grid.comm is not None:
+        return couple_on_ranks(rc, grid, halo, state, particles)
+    dem = case_dem(rc, grid, particles)
     current = None
     if layout is not None:
         current = particles.position.copy()
         particles.position[...] = layout
-    coupling = ImmersedSpheres(
-        grid,
-        particles,
-        dem,
-        rho_f=rho_f,
-        gravity=case.gravity.acceleration,
-        kernel=str(ibm.kernel),
-        sweeps=ibm.forcing_sweeps,
-        slip_tolerance=tolerance,
-        retraction=ibm.retraction,
-        markers_per_sphere=ibm.markers_per_sphere,
-        skip_buried=ibm.skip_buried_markers,
-    )
+    coupling = ImmersedSpheres(grid, particles, dem, **coupling_options(rc))
     if current is not None:
         particles.position[...] = current
         coupling.layout = layout.copy()
         coupling.refresh()
+    coupling.start(state.vel)
+    return coupling
+
+
+def case_dem(rc: ResolvedCase, grid: Domain, particles: ParticleState) -> DEM | None:
+    """The case's DEM for ``particles`` (None when every sphere is fixed)."""
+    if particles.fixed.all():
+        return None
+    case = rc.case
+    u_ref, _ = velocity_scale(case, rc.scales)
+    return DEM(
+        tuple(case.domain.lengths),
+        grid.faces,
+        ContactMaterial.from_config(case.particles.material),
+        impact_speed=max(2.0 * (u_ref or 0.0), 1.0e-3),
+        steps_per_contact=case.numerics.dem_steps_per_contact,
+        fluid_viscosity=case.fluid.density * case.fluid.kinematic_viscosity,
+    )
+
+
+def coupling_options(rc: ResolvedCase) -> dict:
+    """The case's keywords of a coupling (fluid density, gravity, the ``[ibm]`` table)."""
+    case = rc.case
+    ibm = case.ibm
+    tolerance = None
+    if ibm.slip_tolerance is not None:
+        tolerance = ibm.slip_tolerance * (ibm.velocity_scale or rc.scales.u_tau)
+    return {
+        "rho_f": case.fluid.density,
+        "gravity": case.gravity.acceleration,
+        "kernel": str(ibm.kernel),
+        "sweeps": ibm.forcing_sweeps,
+        "slip_tolerance": tolerance,
+        "retraction": ibm.retraction,
+        "markers_per_sphere": ibm.markers_per_sphere,
+        "skip_buried": ibm.skip_buried_markers,
+    }
+
+
+def couple_on_ranks(rc: ResolvedCase, grid: Domain, halo, state: FlowState, particles):
+    """The coupling on the ranks of a distributed run: each rank's spheres (by centre)
+    with the DEM of the ranks; ``particles`` (the whole set, alike on every rank) is its
+    view. The contact loads of the fresh state are taken on the whole set first, as one
+    process takes them. Collective."""
+    from saltation_cli.parallel.dem_mpi import DistributedDEM
+    from saltation_cli.parallel.ibm_mpi import DistributedImmersedSpheres
+    from saltation_cli.parallel.particle_exchange import (
+        ParticleExchange,
+        partners_to_ids,
+        take,
+    )
+
+    comm = grid.comm
+    exchange = ParticleExchange(halo.decomposition, grid.lengths, grid.periodic, comm)
+    dem = case_dem(rc, grid, particles)
+    if dem is not None:
+        dem.initialize(particles)
+    whole = take(particles, np.arange(len(particles)))
+    whole.contact_partner[...] = partners_to_ids(particles)
+    owned = take(whole, np.flatnonzero(exchange.owners(particles.position) == comm.Get_rank()))
+    coupling = DistributedImmersedSpheres(
+        grid,
+        halo,
+        owned,
+        exchange,
+        None if dem is None else DistributedDEM(dem, exchange),
+        view=particles,
+        **coupling_options(rc),
+    )
     coupling.start(state.vel)
     return coupling
 

@@ -37,7 +37,12 @@ import numpy as np
 from saltation_cli.domain import Domain
 from saltation_cli.grid import NO_SLIP
 from saltation_cli.parallel.dem_mpi import DistributedDEM
-from saltation_cli.parallel.particle_exchange import ParticleExchange
+from saltation_cli.parallel.particle_exchange import (
+    ParticleExchange,
+    partners_to_ids,
+    partners_to_indices,
+    take,
+)
 from saltation_cli.particles.coupling import checked_kernel, inner_fluid_integrals
 from saltation_cli.particles.ibm import (
     MarkerSet,
@@ -47,7 +52,7 @@ from saltation_cli.particles.ibm import (
     hydrodynamic_load,
 )
 from saltation_cli.particles.markers import buried_mask, sphere_markers
-from saltation_cli.state import ParticleState
+from saltation_cli.state import PARTICLE_ARRAYS, ParticleState
 
 #: What a ghost copy of a sphere carries for the forcing and the integrals.
 _GHOST = ("position", "velocity", "omega", "diameter", "fixed")
@@ -69,6 +74,8 @@ class DistributedImmersedSpheres:
         spheres (None when every sphere is fixed).
     rho_f, gravity, kernel, sweeps, slip_tolerance, retraction, markers_per_sphere,
     skip_buried : as for :class:`~saltation_cli.particles.coupling.ImmersedSpheres`.
+    view : the whole set of spheres (ids 0..N-1 in order, the same on every rank: the
+        model's), refreshed after every step from the owners (None: not kept).
     """
 
     def __init__(
@@ -87,6 +94,7 @@ class DistributedImmersedSpheres:
         retraction: float = 0.0,
         markers_per_sphere: int | None = None,
         skip_buried: bool = True,
+        view: ParticleState | None = None,
     ) -> None:
         h, self.kernel_id = checked_kernel(domain.spacing, kernel)
         if domain.ghosts < ghost_layers(self.kernel_id):
@@ -128,6 +136,62 @@ class DistributedImmersedSpheres:
         self._impulse = np.zeros((len(self._markers), 3))
         self._inner_lin = np.zeros((len(owned), 3))
         self._inner_ang = np.zeros((len(owned), 3))
+        self.view = view
+        self.layout = None if view is None else view.position.copy()
+
+    # -- the whole set, alike on every rank ------------------------------------------------
+    def _gather(self, arrays: dict[str, np.ndarray]) -> tuple[np.ndarray, dict]:
+        """Every rank's owned ``arrays`` (per sphere), in the order of the ids: (ids,
+        arrays), alike on every rank. Collective."""
+        parts = self.comm.allgather({"ids": self.particles.ids, **arrays})
+        ids = np.concatenate([part["ids"] for part in parts])
+        order = np.argsort(ids, kind="stable")
+        return ids[order], {k: np.concatenate([part[k] for part in parts])[order] for k in arrays}
+
+    def refresh_view(self, names=PARTICLE_ARRAYS) -> None:
+        """The arrays ``names`` of the whole set (``view``, the model's spheres: outputs,
+        statistics, checkpoints read it) from every rank's owned spheres, partners as
+        indices into it. Collective."""
+        v = self.view
+        if v is None:
+            return
+        ids, got = self._gather({n: getattr(self.particles, n) for n in names})
+        if not np.array_equal(ids, v.ids):
+            raise RuntimeError("the spheres of the ranks are not the whole set")
+        if "contact_partner" in got:
+            got["contact_partner"] = partners_to_indices(got["contact_partner"], v.ids)
+        for name in names:
+            getattr(v, name)[...] = got[name]
+
+    def saved_state(self) -> dict[str, np.ndarray]:
+        """What a checkpoint keeps, in the one-process coupling's form
+        (:meth:`~saltation_cli.particles.coupling.ImmersedSpheres.saved_state`: the
+        mobile spheres' inner-fluid integrals in id order, the marker layout), so that
+        any rank count (one process too) continues from it. Collective."""
+        _, got = self._gather({"lin": self._inner_lin, "ang": self._inner_ang})
+        mobile = ~self.view.fixed
+        return {"inner_lin": got["lin"][mobile], "inner_ang": got["ang"][mobile],
+                "layout": self.layout}  # fmt: skip
+
+    def restore_state(self, arrays: dict[str, np.ndarray]) -> None:
+        """Continue from a checkpoint: the spheres of ``view`` (set by the caller to the
+        checkpoint's) taken anew by their owners, and :meth:`saved_state`'s integrals.
+        Collective."""
+        v = self.view
+        whole = v.ids.copy()
+        state = take(v, np.arange(len(v)))
+        state.contact_partner[...] = partners_to_ids(v)
+        self.particles = take(
+            state, np.flatnonzero(self.exchange.owners(v.position) == self.comm.Get_rank())
+        )
+        lin, ang = np.zeros((len(whole), 3)), np.zeros((len(whole), 3))
+        lin[~v.fixed] = np.asarray(arrays["inner_lin"], dtype=float)
+        ang[~v.fixed] = np.asarray(arrays["inner_ang"], dtype=float)
+        where = np.searchsorted(whole, self.particles.ids)
+        self._inner_lin, self._inner_ang = lin[where], ang[where]
+        self._take_ghosts()
+        self._lay_out_markers(None)
+        self._impulse = np.zeros((len(self._markers), 3))
 
     # -- the spheres a rank sees ----------------------------------------------------------
     def _take_ghosts(self) -> None:
@@ -304,6 +368,7 @@ class DistributedImmersedSpheres:
         p.hydro_torque[...] = torque
         if not mobile:
             self._impulse[...] = 0.0
+            self.refresh_view(("hydro_force", "hydro_torque"))  # nothing else changed
             return 0
         submerged = p.mass * (1.0 - self.rho_f / p.density)  # (rho_p - rho_f) V
         force = force + np.where(p.fixed, 0.0, submerged)[:, None] * self.gravity
@@ -316,6 +381,7 @@ class DistributedImmersedSpheres:
         known = self._stencils
         self._lay_out_markers(known)
         self._impulse = np.zeros((len(self._markers), 3))
+        self.refresh_view()
         return substeps
 
     # -- what the owner sums -------------------------------------------------------------

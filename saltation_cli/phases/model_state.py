@@ -101,9 +101,10 @@ def restore_model(
             particles=particles,
             hold=bool(meta["held"]),
             layout=np.array(groups["coupling"]["layout"]),
+            comm=comm,
         )
         # start() recomputed the inner integrals and the DEM reset the contact history:
-        # take the saved ones back
+        # take the saved ones back (on ranks the owners take their spheres anew)
         for name in PARTICLE_ARRAYS:
             getattr(model.particles, name)[...] = saved[name]
         model.coupling.restore_state(groups["coupling"])

@@ -175,8 +175,6 @@ class Pipeline:
             return FluidModel.from_case(
                 rc, cells=cells, les=les, workers=self.threads, comm=self.comm
             )
-        if self.comm is not None:
-            raise NotAvailable("spheres on several ranks (one process runs them)")
         particles = None
         if isinstance(self.model, ParticleFluidModel):
             old = self.model
@@ -185,7 +183,13 @@ class Pipeline:
         elif self.bed is not None:
             particles = self.bed
         return ParticleFluidModel.from_case(
-            rc, cells=cells, les=les, workers=self.threads, particles=particles, hold=hold
+            rc,
+            cells=cells,
+            les=les,
+            workers=self.threads,
+            particles=particles,
+            hold=hold,
+            comm=self.comm,
         )
 
     def stop_if_requested(self, i: int, within: dict) -> None:
@@ -207,6 +211,9 @@ class Pipeline:
         number = _checkpoint_step(i, step)
         if self.comm is None:
             path = write_checkpoint(folder, number, groups, meta)
+        elif self.model is None:  # no flow yet (after the bed): rank 0 writes it whole
+            path = write_checkpoint(folder, number, groups, meta) if self.run_dir.writes else None
+            path = self.comm.bcast(path, root=0)
         else:
             path = self._write_sharded(folder, number, groups, meta)
         if self.run_dir.writes:
@@ -221,8 +228,6 @@ class Pipeline:
         from saltation_cli.parallel.shards import write_sharded
 
         meta = self.comm.bcast(meta, root=0)
-        if self.model is None:
-            raise NotAvailable("a checkpoint of a distributed run before its flow exists")
         dom = self.model.solver.domain
         fields = flow_fields(groups, dom)
         shared = {name: g for name, g in groups.items() if name != "flow"}

@@ -195,6 +195,8 @@ def write_particle_snapshot(run: RunDirectory, model: ParticleFluidModel) -> Non
     """``particles/particles_STEP.h5`` (+ XDMF): the spheres and their state."""
     from saltation_cli.io.particles_xdmf import write_spheres_xdmf
 
+    if not run.writes:  # a rank other than 0 of a distributed run
+        return
     p = model.particles
     folder = run.path / "particles"
     folder.mkdir(exist_ok=True)

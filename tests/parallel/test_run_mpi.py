@@ -223,23 +223,9 @@ def test_no_complete_checkpoint_left_exits_2(stopped, tmp_path):
     assert not (broken / ".lock").exists()
 
 
-@pytest.mark.parametrize(
-    ("change", "key"),
-    [
-        ("[run]\nseed = 3", "run.decomposition"),  # 2 ranks asked as [3, 1]
-        ("[numerics]", "particles"),  # spheres: one process for now
-    ],
-)
-def test_bad_input_on_ranks_exits_2_writing_nothing(case_file, tmp_path, change, key):
-    text = CASE
-    if key == "run.decomposition":
-        text = text.replace(change, "[run]\nseed = 3\ndecomposition = [3, 1]")
-    else:
-        text = text.replace("cells = [16, 16, 12]", "cells = [32, 16, 16]").replace(
-            change,
-            "[particles.material]\ndensity = 2650.0\ndiameter = 0.004\n\n"
-            '[particles.source]\nkind = "generator"\ncount = 10\ncrest_height = 0.004\n\n' + change,
-        )
+def test_bad_input_on_ranks_exits_2_writing_nothing(case_file, tmp_path):
+    key = "run.decomposition"  # 2 ranks asked as [3, 1]
+    text = CASE.replace("[run]\nseed = 3", "[run]\nseed = 3\ndecomposition = [3, 1]")
     path = tmp_path / "bad.toml"
     path.write_text(text, encoding="utf-8")
     out = tmp_path / "run"
