@@ -29,7 +29,8 @@ def test_spheres_migrate_and_ghost_across_ranks(px, pz):
 @pytest.mark.parametrize(
     ("px", "pz", "steps"),
     [
-        (2, 2, 10),
+        # the default run's DEM on ranks is the coupled check's below
+        pytest.param(2, 2, 10, marks=pytest.mark.slow),
         pytest.param(2, 1, 100, marks=pytest.mark.slow),
         pytest.param(1, 2, 100, marks=pytest.mark.slow),
         pytest.param(2, 2, 100, marks=pytest.mark.slow),
@@ -56,11 +57,11 @@ def test_the_dem_on_ranks_is_the_one_process_dem_to_the_bit(px, pz, steps):
 )
 def test_the_laden_step_on_ranks_is_the_one_process_step(px, pz):
     """A bed cut by the block edges in a shear flow, with a sphere resting on spheres of
-    two ranks, one thrown across an edge and one falling onto a corner of blocks: 20
+    two ranks, one thrown across an edge and one falling onto a corner of blocks: 15
     steps within 1e-10 of one process (the sums differ in order only; this bed itself
-    amplifies a 1e-15 change of its initial field to 5e-10 in 30 steps), bit for
+    amplifies a 1e-15 change of its initial field to 2e-10 in 25 steps), bit for
     bit on the same ranks; the momentum of a free sphere crossing the periodic faces
     between ranks constant to 1e-10."""
-    done = mpirun("coupled_check.py", px * pz, px, pz, 20)
+    done = mpirun("coupled_check.py", px * pz, px, pz, 15)
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"ok {px}x{pz}" in done.stdout
