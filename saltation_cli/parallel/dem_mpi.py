@@ -26,9 +26,10 @@ ids, as there. The partners of the contact history are kept by id between the bu
 one-process DEM's to the bit, on any rank count (``tests/parallel/dem_check.py``), for
 spheres numbered by their ids as a run numbers them.
 
-The ghosts travel as Python objects through mpi4py, one ``alltoall`` and one
-``allreduce`` a sub-step: a few milliseconds on oversubscribed ranks, to be packed into
-buffers when the coupled run comes.
+A sub-step's messages are one ``Alltoallv`` of the ghosts' doubles, packed
+(:meth:`~saltation_cli.parallel.particle_exchange.ParticleExchange.send_doubles`), and
+one ``Allreduce`` of a flag; migration and the ghost plan, at the list rebuilds, travel
+as Python objects.
 """
 
 from __future__ import annotations
@@ -155,11 +156,11 @@ class DistributedDEM:
         for _ in range(n_sub):
             c = w.c
             kick(c.velocity, c.omega, c.contact_force, c.contact_torque, w.f_ext, w.t_ext,
-                 c.mass, c.inertia, w.frozen, 0.5 * h)  # fmt: skip
+                 w.mass, w.inertia, w.frozen, 0.5 * h)  # fmt: skip
             drift(c.position, c.quaternion, c.velocity, c.omega, w.frozen, dem.lengths,
                   dem.periodic, h, w.moved)  # fmt: skip
             mine = bool(w.moved[w.own].max() > trigger) if w.own.size else False
-            if self.comm.allreduce(mine, op=_lor()):
+            if self._any(mine):
                 # as the one-process DEM rebuilds its lists: here the spheres migrate,
                 # the ghosts are chosen anew, then the lists
                 w = self._setup(*self._owned(w))
@@ -167,7 +168,7 @@ class DistributedDEM:
             else:
                 self._refresh(w)
             predict(c.velocity, c.omega, c.contact_force, c.contact_torque, w.f_ext, w.t_ext,
-                    c.mass, c.inertia, c.fixed, 0.5 * h, w.v_pred, w.w_pred)  # fmt: skip
+                    w.mass, w.inertia, c.fixed, 0.5 * h, w.v_pred, w.w_pred)  # fmt: skip
             over = contact_loads(
                 c.position, w.v_pred, w.w_pred, c.radius, c.mass, c.fixed, w.nbr, w.count,
                 w.origin, w.offset, dem.lengths, dem.walls, dem.contact, h, w.a_p, w.a_s,
@@ -178,7 +179,7 @@ class DistributedDEM:
             w.a_p, w.b_p = w.b_p, w.a_p  # the new history becomes the current one
             w.a_s, w.b_s = w.b_s, w.a_s
             kick(c.velocity, c.omega, c.contact_force, c.contact_torque, w.f_ext, w.t_ext,
-                 c.mass, c.inertia, w.frozen, 0.5 * h)  # fmt: skip
+                 w.mass, w.inertia, w.frozen, 0.5 * h)  # fmt: skip
         owned, ext = self._owned(w)
         return owned, ext, n_sub
 
@@ -191,6 +192,7 @@ class DistributedDEM:
         frozen[own] = c.fixed[own]  # ghosts: their owners move them
         carried = {k: v for k, v in ext.items() if k not in ("force", "torque")}
         return SimpleNamespace(
+            mass=c.mass, inertia=c.inertia,  # formed once, not every kick
             carried=carried, c=c, plan=plan, keep=keep, f_ext=f_ext, t_ext=t_ext, own=own,
             ghost=ghost, nbr=nbr, count=count, origin=origin, offset=offset, moved=np.zeros(len(c)),
             frozen=frozen, a_p=c.contact_partner, a_s=c.contact_spring,
@@ -209,12 +211,21 @@ class DistributedDEM:
         return owned, {**w.carried, "force": w.f_ext[w.own], "torque": w.t_ext[w.own]}
 
     def _refresh(self, w: SimpleNamespace) -> None:
-        """The ghosts' state from their owners (after a drift)."""
+        """The ghosts' state from their owners (after a drift): one packed exchange of
+        doubles (every sub-step: no Python objects)."""
         names = ("position", "velocity", "omega", "quaternion", "contact_force", "contact_torque")
         c = w.c
-        got = self.exchange.send(w.plan, {n: getattr(c, n)[w.own] for n in names})
+        got = self.exchange.send_doubles(w.plan, {n: getattr(c, n)[w.own] for n in names})
         for n in names:
             getattr(c, n)[w.ghost] = got[n][w.keep]
+
+    def _any(self, mine: bool) -> bool:
+        """Whether any rank's ``mine`` is true (a buffer reduction: every sub-step)."""
+        from mpi4py import MPI
+
+        flag = np.array([1 if mine else 0], dtype=np.int32)
+        self.comm.Allreduce(MPI.IN_PLACE, flag, op=MPI.MAX)
+        return bool(flag[0])
 
 
 _ARRAYS = tuple(
@@ -233,9 +244,3 @@ def _min():
     from mpi4py import MPI
 
     return MPI.MIN
-
-
-def _lor():
-    from mpi4py import MPI
-
-    return MPI.LOR

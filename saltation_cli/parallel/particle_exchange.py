@@ -80,6 +80,11 @@ def partners_to_indices(partner_ids: np.ndarray, ids: np.ndarray) -> np.ndarray:
     return out
 
 
+def _displacements(counts: np.ndarray) -> np.ndarray:
+    """Where each rank's part starts in a packed buffer of parts of ``counts``."""
+    return np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+
+
 def block_edges(decomposition: Decomposition, lengths) -> dict[int, np.ndarray]:
     """The block edges [m] along x (0) and z (2): block k spans ``edges[a][k]`` to
     ``edges[a][k + 1]``."""
@@ -226,6 +231,37 @@ class ParticleExchange:
         for index, values in zip(plan.send, back, strict=True):
             np.add.at(total, index, values)
         return total
+
+    def send_doubles(self, plan: GhostPlan, arrays: dict[str, np.ndarray]) -> dict:
+        """:meth:`send` for float64 arrays, packed into one buffer and sent with
+        ``Alltoallv`` (no Python objects: the DEM's every sub-step); the same values to
+        the bit. Collective."""
+        from mpi4py import MPI
+
+        shapes = {k: v.shape[1:] for k, v in arrays.items()}
+        widths = [int(np.prod(sh, dtype=np.int64)) for sh in shapes.values()]
+        width = sum(widths)
+        rows = np.concatenate(
+            [np.asarray(v, dtype=np.float64).reshape(len(v), w)
+             for v, w in zip(arrays.values(), widths, strict=True)],
+            axis=1,
+        )  # fmt: skip
+        out = np.ascontiguousarray(np.concatenate([rows[i] for i in plan.send]))
+        send_n = np.array([len(i) * width for i in plan.send], dtype=np.int64)
+        recv_n = plan.counts * width
+        back = np.empty((int(plan.counts.sum()), width))
+        t0 = time.perf_counter()
+        self.comm.Alltoallv(
+            [out, (send_n, _displacements(send_n)), MPI.DOUBLE],
+            [back, (recv_n, _displacements(recv_n)), MPI.DOUBLE],
+        )
+        self.seconds += time.perf_counter() - t0
+        back = back[plan.order]
+        got, first = {}, 0
+        for (k, sh), w in zip(shapes.items(), widths, strict=True):
+            got[k] = back[:, first : first + w].reshape(len(back), *sh)
+            first += w
+        return got
 
     def ghosts(self, owned: ParticleState, reach: np.ndarray) -> tuple[ParticleState, np.ndarray]:
         """Ghost copies for this rank of the other ranks' spheres (and of its own across
