@@ -646,7 +646,6 @@ def _bench_ibm_distributed(steps: int, scheme: str, threads: int, case, as_json:
 
 def _bench_fluid_distributed(cells, steps: int, scheme: str, threads: int, as_json: bool):
     """``saltate bench fluid`` under mpiexec: every rank measures, rank 0 prints."""
-
     from saltation_cli.bench.fluid_mpi import run_distributed_fluid_bench
     from saltation_cli.bench.machine import host_line
 

@@ -313,24 +313,17 @@ def couple_on_ranks(rc: ResolvedCase, grid: Domain, halo, state: FlowState, part
     process takes them. Collective."""
     from saltation_cli.parallel.dem_mpi import DistributedDEM
     from saltation_cli.parallel.ibm_mpi import DistributedImmersedSpheres
-    from saltation_cli.parallel.particle_exchange import (
-        ParticleExchange,
-        partners_to_ids,
-        take,
-    )
+    from saltation_cli.parallel.particle_exchange import ParticleExchange
 
     comm = grid.comm
     exchange = ParticleExchange(halo.decomposition, grid.lengths, grid.periodic, comm)
     dem = case_dem(rc, grid, particles)
     if dem is not None:
         dem.initialize(particles)
-    whole = take(particles, np.arange(len(particles)))
-    whole.contact_partner[...] = partners_to_ids(particles)
-    owned = take(whole, np.flatnonzero(exchange.owners(particles.position) == comm.Get_rank()))
     coupling = DistributedImmersedSpheres(
         grid,
         halo,
-        owned,
+        exchange.share(particles),
         exchange,
         None if dem is None else DistributedDEM(dem, exchange),
         view=particles,

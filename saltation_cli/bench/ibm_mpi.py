@@ -90,11 +90,7 @@ def run_distributed_ibm_bench(
     from saltation_cli.parallel.decomposition import process_grid
     from saltation_cli.parallel.dem_mpi import DistributedDEM
     from saltation_cli.parallel.ibm_mpi import DistributedImmersedSpheres
-    from saltation_cli.parallel.particle_exchange import (
-        ParticleExchange,
-        partners_to_ids,
-        take,
-    )
+    from saltation_cli.parallel.particle_exchange import ParticleExchange
     from saltation_cli.parallel.rank_block import rank_domain, solver_parts
     from saltation_cli.particles.dem import DEM
     from saltation_cli.particles.ibm import ghost_layers
@@ -137,9 +133,8 @@ def run_distributed_ibm_bench(
 
     particles = ParticleState.from_arrays(pos, dia, mat.density, fixed)
     dem().initialize(particles)
-    particles.contact_partner[...] = partners_to_ids(particles)
     exchange = ParticleExchange(d, lengths, grid.periodic, comm)
-    owned = take(particles, np.flatnonzero(exchange.owners(particles.position) == rank))
+    owned = exchange.share(particles)
     del particles
     ddem = DistributedDEM(dem(), exchange)
     ibm = case.ibm

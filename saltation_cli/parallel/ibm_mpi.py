@@ -39,9 +39,7 @@ from saltation_cli.grid import NO_SLIP
 from saltation_cli.parallel.dem_mpi import DistributedDEM
 from saltation_cli.parallel.particle_exchange import (
     ParticleExchange,
-    partners_to_ids,
     partners_to_indices,
-    take,
 )
 from saltation_cli.particles.coupling import checked_kernel, inner_fluid_integrals
 from saltation_cli.particles.ibm import (
@@ -107,6 +105,11 @@ class DistributedImmersedSpheres:
         self.comm = exchange.comm
         self.dem = dem
         self.particles = owned
+        # whether any rank has a mobile sphere: the fixed mask holds for the coupling's
+        # life (a release builds a new one)
+        self._mobile = bool(self.comm.allreduce(bool((~owned.fixed).any()), op=_lor()))
+        if self._mobile and dem is None:
+            raise ValueError("mobile spheres need a DEM")
         self.rho_f = float(rho_f)
         self.gravity = np.asarray(gravity, dtype=float)
         self.sweeps = int(sweeps)
@@ -178,16 +181,11 @@ class DistributedImmersedSpheres:
         checkpoint's) taken anew by their owners, and :meth:`saved_state`'s integrals.
         Collective."""
         v = self.view
-        whole = v.ids.copy()
-        state = take(v, np.arange(len(v)))
-        state.contact_partner[...] = partners_to_ids(v)
-        self.particles = take(
-            state, np.flatnonzero(self.exchange.owners(v.position) == self.comm.Get_rank())
-        )
-        lin, ang = np.zeros((len(whole), 3)), np.zeros((len(whole), 3))
+        self.particles = self.exchange.share(v)
+        lin, ang = np.zeros((len(v), 3)), np.zeros((len(v), 3))
         lin[~v.fixed] = np.asarray(arrays["inner_lin"], dtype=float)
         ang[~v.fixed] = np.asarray(arrays["inner_ang"], dtype=float)
-        where = np.searchsorted(whole, self.particles.ids)
+        where = np.searchsorted(v.ids, self.particles.ids)
         self._inner_lin, self._inner_ang = lin[where], ang[where]
         self._take_ghosts()
         self._lay_out_markers(None)
@@ -352,7 +350,7 @@ class DistributedImmersedSpheres:
         force, torque = hydrodynamic_load(
             self._impulse, self._markers, len(e["ids"]), rho_f=self.rho_f / dt
         )
-        mobile = not bool(self.comm.allreduce(bool(p.fixed.all()), op=_land()))
+        mobile = self._mobile
         parts = [force, torque]
         if mobile:
             parts += list(self._inner_partials(vel))
@@ -392,7 +390,7 @@ class DistributedImmersedSpheres:
         return self.rho_f * self._inner_lin
 
 
-def _land():
+def _lor():
     from mpi4py import MPI
 
-    return MPI.LAND
+    return MPI.LOR

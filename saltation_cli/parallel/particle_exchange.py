@@ -140,6 +140,16 @@ class ParticleExchange:
         """The rank owning a sphere at each of ``position`` (N, 3) [m]."""
         return owners(position, self.decomposition, self.lengths, self.periodic)
 
+    def share(self, whole: ParticleState) -> ParticleState:
+        """This rank's spheres of ``whole`` (every sphere, alike on every rank, partners
+        as indices into it): those whose centre its block holds, in ``whole``'s order,
+        their partners in id form (:func:`partners_to_ids`), as the DEM and the coupling
+        on the ranks take them. No message."""
+        mine = np.flatnonzero(self.owners(whole.position) == self.comm.Get_rank())
+        owned = take(whole, mine)
+        owned.contact_partner[...] = partners_to_ids(whole)[mine]
+        return owned
+
     # -- migration ----------------------------------------------------------------------
     def migrate(self, state: ParticleState, extra: dict | None = None):
         """Send every sphere of ``state`` (this rank's, its ``contact_partner`` in id form:

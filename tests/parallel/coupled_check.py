@@ -36,7 +36,7 @@ from saltation_cli.grid import FREE_SLIP, NO_SLIP, PERIODIC, StaggeredGrid
 from saltation_cli.parallel.decomposition import Decomposition
 from saltation_cli.parallel.dem_mpi import DistributedDEM
 from saltation_cli.parallel.ibm_mpi import DistributedImmersedSpheres
-from saltation_cli.parallel.particle_exchange import ParticleExchange, partners_to_ids, take
+from saltation_cli.parallel.particle_exchange import ParticleExchange
 from saltation_cli.parallel.rank_block import rank_domain, solver_parts
 from saltation_cli.particles.coupling import ImmersedSpheres
 from saltation_cli.particles.dem import DEM
@@ -124,8 +124,7 @@ def distributed_start(grid, comm, px, pz, spheres, dem_lengths):
     parts = solver_parts(dom, d)
     exchange = ParticleExchange(d, grid.lengths, grid.periodic, comm)
     DEM(dem_lengths, grid.faces, material(), impact_speed=0.2).initialize(spheres)
-    spheres.contact_partner[...] = partners_to_ids(spheres)
-    owned = take(spheres, np.flatnonzero(exchange.owners(spheres.position) == comm.Get_rank()))
+    owned = exchange.share(spheres)
     ddem = DistributedDEM(DEM(dem_lengths, grid.faces, material(), impact_speed=0.2), exchange)
     return dom, parts, exchange, owned, ddem
 

@@ -21,8 +21,6 @@ from saltation_cli.parallel.decomposition import Decomposition
 from saltation_cli.parallel.dem_mpi import DistributedDEM
 from saltation_cli.parallel.particle_exchange import (
     ParticleExchange,
-    partners_to_ids,
-    take,
 )
 from saltation_cli.particles.dem import DEM
 from saltation_cli.state import ParticleState
@@ -90,10 +88,9 @@ def main(px: int, pz: int, steps: int) -> int:
     # on the ranks
     start = bed()
     DEM(LENGTHS, CHANNEL, material(), impact_speed=0.2).initialize(start)
-    start.contact_partner[...] = partners_to_ids(start)
     exchange = ParticleExchange(Decomposition(CELLS, px, pz), LENGTHS, (True, False, True), comm)
     ddem = DistributedDEM(DEM(LENGTHS, CHANNEL, material(), impact_speed=0.2), exchange)
-    owned = take(start, np.flatnonzero(exchange.owners(start.position) == rank))
+    owned = exchange.share(start)
     first_ids = owned.ids.copy()
     loads = weight(owned)
     ext_force, ext_torque = loads, np.zeros_like(loads)
