@@ -22,7 +22,13 @@ Conditions (index convention of :mod:`saltation_cli.domain`; n interior cells, g
 With g = 1 these are the conditions of ``kernels/halo.py``. Axes are filled in the order
 x, y, z, each over the whole stored extent of the others, so edges and corners are
 consistent; the reverse runs in the same order (a corner's contribution travels along x,
-then z).
+then z). The fills of different axes commute exactly (copies and sign changes), so
+:meth:`Halo.accumulate_fill` may fill z first, in the same pass as its reverse.
+
+A ``band`` (j0, j1) of stored y indices limits the periodic axes' work to the rows
+j0 <= j < j1 (the immersed boundaries' forcing: what its stencils read and write lies in
+the band, the rest of the ghosts stays as the last whole fill left it); None: all rows.
+A periodic y axis takes no band.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from __future__ import annotations
 from saltation_cli.domain import Domain
 from saltation_cli.kernels.halo import (
     ACCUMULATE,
+    ACCUMULATE_FILL,
     FILL,
     PERIODIC,
     WALL_ZERO_SIGNS,
@@ -72,20 +79,44 @@ class Halo:
                     "a split axis needs the distributed halo (parallel.halo_mpi)"
                 )
 
+    def _band(self, band) -> tuple[int, int] | None:
+        """``band`` as (j0, j1), or None for every row (also on a periodic y axis). A band
+        that reaches the rows a wall's ghosts are mirrored from takes in those ghosts
+        too: their periodic images are then refilled with them, in any order of axes."""
+        if band is None or self.faces[2] == PERIODIC:
+            return None
+        g, ny = self.g, self.domain.shape[1]
+        j0, j1 = int(band[0]), int(band[1])
+        return (0 if j0 < 2 * g else j0), (ny if j1 > ny - 2 * g else j1)
+
+    def _planes(self, axis: int, band) -> tuple:
+        """The (low ghosts, their source, high ghosts, theirs) index tuples of ``axis``,
+        limited to the y rows of ``band`` (x and z only; :meth:`_band`'s form)."""
+        copies = self._copies[axis]
+        if band is None or axis == 1:
+            return copies
+        ys = slice(band[0], band[1])
+        return tuple((*t[:2], ys, *t[3:]) for t in copies)
+
+    def _whole(self, axis: int) -> bool:
+        """True if ``axis``'s images come from this block itself (not exchanged)."""
+        return True
+
     # -- fill -----------------------------------------------------------------------------
-    def _rows(self, f, mode: int) -> bool:
+    def _rows(self, f, mode: int, band=None) -> bool:
         """The z axis of a C-contiguous ``f`` by rows (:func:`periodic_rows`; numpy's
         strided copies of a few entries per row are slow); False if ``f`` is not."""
         if not f.flags.c_contiguous:
             return False
-        periodic_rows(f.reshape(-1, f.shape[-1]), self.g, mode)
+        j0, j1 = (0, f.shape[-2]) if band is None else band
+        periodic_rows(f.reshape(-1, f.shape[-2], f.shape[-1]), self.g, mode, j0, j1)
         return True
 
-    def _periodic(self, f, axis: int) -> None:
+    def _periodic(self, f, axis: int, band=None) -> None:
         """The periodic images along ``axis`` of ``f`` (a field, or all components)."""
-        if axis == 2 and self._rows(f, FILL):
+        if axis == 2 and self._rows(f, FILL, band):
             return
-        lo, lo_src, hi, hi_src = self._copies[axis]
+        lo, lo_src, hi, hi_src = self._planes(axis, band)
         f[lo] = f[lo_src]
         f[hi] = f[hi_src]
 
@@ -115,12 +146,14 @@ class Halo:
             else:
                 self._mirror(field, axis, wall_sign[low], wall_sign[high])
 
-    def fill_velocity(self, vel, axes: tuple[int, ...] = (0, 1, 2)) -> None:
-        """Fill the ghosts of the staggered velocity (3, *shape) along ``axes``."""
+    def fill_velocity(self, vel, axes: tuple[int, ...] = (0, 1, 2), band=None) -> None:
+        """Fill the ghosts of the staggered velocity (3, *shape) along ``axes`` (the
+        periodic ones over the rows of ``band``; the walls' always whole)."""
+        band = self._band(band)
         for axis in axes:
             low, high = self.faces[2 * axis], self.faces[2 * axis + 1]
             if low == PERIODIC:  # the three components alike, in one copy
-                self._periodic(vel, axis)
+                self._periodic(vel, axis, band)
                 continue
             for c in range(3):
                 f = vel[c]
@@ -130,34 +163,52 @@ class Halo:
                     self._mirror(f, axis, _TANGENTIAL_SIGN[low], _TANGENTIAL_SIGN[high])
 
     # -- reverse ----------------------------------------------------------------------------
-    def zero_periodic(self, field) -> None:
-        """Zero the ghosts of every periodic axis (a 3-D field or a (3, ...) velocity), so
-        that what a kernel then writes there is its contribution alone, for
-        :meth:`accumulate`."""
+    def zero_periodic(self, field, band=None) -> None:
+        """Zero the ghosts of every periodic axis (a 3-D field or a (3, ...) velocity; the
+        rows of ``band``), so that what a kernel then writes there is its contribution
+        alone, for :meth:`accumulate`."""
+        band = self._band(band)
         for axis in range(3):
             if self.faces[2 * axis] == PERIODIC:
-                self._zero_ghosts(field, axis)
+                self._zero_ghosts(field, axis, band)
 
-    def _zero_ghosts(self, field, axis: int) -> None:
-        if axis == 2 and self._rows(field, ZERO):
+    def _zero_ghosts(self, field, axis: int, band=None) -> None:
+        if axis == 2 and self._rows(field, ZERO, band):
             return
-        lo, _, hi, _ = self._copies[axis]
+        lo, _, hi, _ = self._planes(axis, band)
         field[lo] = 0.0
         field[hi] = 0.0
 
-    def accumulate(self, field) -> None:
+    def accumulate(self, field, band=None) -> None:
         """Add the ghosts of every periodic axis to the cells they stand for and zero them
-        (a 3-D field, or a (3, ...) velocity: each component alike). Wall ghosts are left
-        as they are (a stencil clipped at a wall writes there; the next fill overwrites)."""
+        (a 3-D field, or a (3, ...) velocity: each component alike; the rows of
+        ``band``). Wall ghosts are left as they are (a stencil clipped at a wall writes
+        there; the next fill overwrites)."""
+        band = self._band(band)
         for axis in range(3):
             if self.faces[2 * axis] == PERIODIC:
-                self._accumulate_axis(field, axis)
+                self._accumulate_axis(field, axis, band)
 
-    def _accumulate_axis(self, field, axis: int) -> None:
+    def accumulate_fill(self, vel, band=None) -> None:
+        """:meth:`accumulate`, then :meth:`fill_velocity`, of a velocity: the same values
+        (the fills of different axes commute exactly), with the z axis's reverse and fill
+        done in one pass over its ghosts when its images are this block's own."""
+        band = self._band(band)
+        fused = self.faces[4] == PERIODIC and self._whole(2) and vel.flags.c_contiguous
+        for axis in range(3):
+            if self.faces[2 * axis] != PERIODIC:
+                continue
+            if axis == 2 and fused:
+                self._rows(vel, ACCUMULATE_FILL, band)
+            else:
+                self._accumulate_axis(vel, axis, band)
+        self.fill_velocity(vel, (0, 1) if fused else (0, 1, 2), band)
+
+    def _accumulate_axis(self, field, axis: int, band=None) -> None:
         """The periodic ghosts along ``axis`` added to their owners, then zeroed."""
-        if axis == 2 and self._rows(field, ACCUMULATE):
+        if axis == 2 and self._rows(field, ACCUMULATE, band):
             return
-        lo, lo_owner, hi, hi_owner = self._copies[axis]
+        lo, lo_owner, hi, hi_owner = self._planes(axis, band)
         field[lo_owner] += field[lo]
         field[hi_owner] += field[hi]
         field[lo] = 0.0

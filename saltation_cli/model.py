@@ -50,9 +50,10 @@ class FluidModel:
         """Advance by ``dt`` [s]."""
         self.solver.step(self.state, dt)
 
-    def stable_dt(self, cfl: float, viscous_limit: float) -> float:
-        """The adaptive step: CFL number ``cfl`` and the viscous limit (see FluidSolver)."""
-        return self.solver.stable_dt(self.state.vel, cfl, viscous_limit)
+    def stable_dt(self, cfl: float, viscous_limit: float, rate: float | None = None) -> float:
+        """The adaptive step: CFL number ``cfl`` and the viscous limit (see FluidSolver;
+        ``rate`` the velocity's CFL rate if known)."""
+        return self.solver.stable_dt(self.state.vel, cfl, viscous_limit, rate)
 
     @classmethod
     def from_case(
@@ -165,10 +166,10 @@ class ParticleFluidModel(FluidModel):
         self.solver.step(self.state, dt)
         self.last_substeps = self.coupling.after_fluid_step(self.state.vel, dt)
 
-    def stable_dt(self, cfl: float, viscous_limit: float) -> float:
+    def stable_dt(self, cfl: float, viscous_limit: float, rate: float | None = None) -> float:
         """As the fluid's, with the surface speeds of the spheres in the CFL number too
         (a sphere launched into fluid at rest must not cross a cell in one step)."""
-        dt = self.solver.stable_dt(self.state.vel, cfl, viscous_limit)
+        dt = self.solver.stable_dt(self.state.vel, cfl, viscous_limit, rate)
         p = self.particles
         if len(p):
             surface = np.abs(p.velocity) + (np.linalg.norm(p.omega, axis=1) * p.radius)[:, None]

@@ -128,18 +128,20 @@ def advance(
         t_end = t0 + duration
     wall0 = time.perf_counter()
     n = steps_done
+    rate = None  # the CFL rate of the field the last step left (the outputs only read it)
     while True:
         remaining = t_end - state.clock.time
         if numerics.dt is not None:
             dt = numerics.dt
         else:
-            dt = model.stable_dt(numerics.cfl, numerics.viscous_limit)
+            dt = model.stable_dt(numerics.cfl, numerics.viscous_limit, rate)
         if remaining <= _END_TOL * dt:
             break
         dt = min(dt, remaining)
         model.step(dt)
         n += 1
-        cfl = solver.cfl(state.vel, dt)
+        rate = solver.cfl_rate(state.vel)
+        cfl = rate * dt
         if not math.isfinite(cfl):
             raise RunFailure(
                 f"blow-up at step {state.clock.step}, t = {state.clock.time:.6g} s:"

@@ -219,19 +219,28 @@ class FluidSolver:
         # not an output filled them
         self.halo.fill_velocity(state.vel)
 
-    def stable_dt(self, vel: np.ndarray, cfl: float, viscous_limit: float) -> float:
+    def stable_dt(
+        self, vel: np.ndarray, cfl: float, viscous_limit: float, rate: float | None = None
+    ) -> float:
         """The largest dt with CFL number ``cfl`` and within ``viscous_limit`` of the
-        explicit diffusion limit :math:`1 / (2 \\nu_e \\sum_a 1/h_a^2)`."""
-        rate = self.domain.max_over_ranks(centre_cfl_rate(vel, self.inv_h, self.domain.ghosts))
+        explicit diffusion limit :math:`1 / (2 \\nu_e \\sum_a 1/h_a^2)`; ``rate``: this
+        field's :meth:`cfl_rate` when the caller has it (it is not computed again)."""
+        if rate is None:
+            rate = self.cfl_rate(vel)
         nu_t = float(self.nu_t.max()) if self.nu_t is not None else 0.0
         nu_max = self.nu + self.domain.max_over_ranks(nu_t)
         dt_visc = viscous_limit / (2.0 * nu_max * float((self.inv_h**2).sum()))
         return dt_visc if rate == 0.0 else min(cfl / rate, dt_visc)
 
+    def cfl_rate(self, vel: np.ndarray) -> float:
+        """max(|u|/dx + |v|/dy + |w|/dz) over the cell centres [1/s] (of every rank)."""
+        return float(
+            self.domain.max_over_ranks(centre_cfl_rate(vel, self.inv_h, self.domain.ghosts))
+        )
+
     def cfl(self, vel: np.ndarray, dt: float) -> float:
         """The convective CFL number dt max(|u|/dx + |v|/dy + |w|/dz)."""
-        rate = centre_cfl_rate(vel, self.inv_h, self.domain.ghosts)
-        return float(self.domain.max_over_ranks(rate)) * dt
+        return self.cfl_rate(vel) * dt
 
 
 def bulk_velocity(grid: StaggeredGrid | Domain, vel: np.ndarray) -> float:

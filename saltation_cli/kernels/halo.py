@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from numba import njit
+from numba import njit, prange
 
 if TYPE_CHECKING:
     import numpy as np
@@ -81,35 +81,42 @@ def fill_velocity_halo(
                 f[_plane(axis, n + 1)] = _TANGENTIAL_SIGN[high] * f[_plane(axis, n)]
 
 
-#: :func:`periodic_rows` modes.
-FILL, ZERO, ACCUMULATE = 0, 1, 2
+#: :func:`periodic_rows` modes (ACCUMULATE_FILL: ACCUMULATE, then FILL, in one pass).
+FILL, ZERO, ACCUMULATE, ACCUMULATE_FILL = 0, 1, 2, 3
 
 
-@njit(cache=True)
-def periodic_rows(rows, g, mode):  # pragma: no cover - compiled
-    """The periodic ghosts of the last axis of ``rows`` (R, n + 2 g), row by row.
+@njit(cache=True, parallel=True)
+def periodic_rows(planes, g, mode, j0, j1):  # pragma: no cover - compiled
+    """The periodic ghosts of the last axis of ``planes`` (P, ny, n + 2 g), row by row,
+    over the rows ``j0 <= j < j1`` of every plane (in parallel over the planes).
 
     FILL: ghost j < g = entry j + n, ghost g + n + j = entry g + j (the images); ZERO: the
     ghosts set to 0; ACCUMULATE: entry n + j += ghost j, entry g + j += ghost g + n + j,
-    then the ghosts 0 (the adjoint of FILL). The same arithmetic as the numpy slices of
-    :class:`saltation_cli.halo.Halo` on the other axes.
+    then the ghosts 0 (the adjoint of FILL); ACCUMULATE_FILL: ACCUMULATE, then FILL, row
+    by row (one pass over the ghost entries instead of two). The same arithmetic as the
+    numpy slices of :class:`saltation_cli.halo.Halo` on the other axes.
     """
-    n = rows.shape[1] - 2 * g
-    nr = rows.shape[0]
-    if mode == FILL:
-        for r in range(nr):
-            for j in range(g):
-                rows[r, j] = rows[r, j + n]
-                rows[r, g + n + j] = rows[r, g + j]
-    elif mode == ZERO:
-        for r in range(nr):
-            for j in range(g):
-                rows[r, j] = 0.0
-                rows[r, g + n + j] = 0.0
-    else:
-        for r in range(nr):
-            for j in range(g):
-                rows[r, n + j] += rows[r, j]
-                rows[r, g + j] += rows[r, g + n + j]
-                rows[r, j] = 0.0
-                rows[r, g + n + j] = 0.0
+    n = planes.shape[2] - 2 * g
+    for r in prange(planes.shape[0]):
+        rows = planes[r]
+        for i in range(j0, j1):
+            if mode == FILL:
+                for j in range(g):
+                    rows[i, j] = rows[i, j + n]
+                    rows[i, g + n + j] = rows[i, g + j]
+            elif mode == ZERO:
+                for j in range(g):
+                    rows[i, j] = 0.0
+                    rows[i, g + n + j] = 0.0
+            else:
+                for j in range(g):
+                    rows[i, n + j] += rows[i, j]
+                    rows[i, g + j] += rows[i, g + n + j]
+                if mode == ACCUMULATE_FILL:
+                    for j in range(g):
+                        rows[i, j] = rows[i, j + n]
+                        rows[i, g + n + j] = rows[i, g + j]
+                else:
+                    for j in range(g):
+                        rows[i, j] = 0.0
+                        rows[i, g + n + j] = 0.0

@@ -82,22 +82,25 @@ class DistributedHalo(Halo):
         self.seconds += time.perf_counter() - t0
         return out
 
-    def _periodic(self, f, axis: int) -> None:
+    def _whole(self, axis: int) -> bool:
+        return axis not in self.neighbours
+
+    def _periodic(self, f, axis: int, band=None) -> None:
         if axis not in self.neighbours:
-            super()._periodic(f, axis)
+            super()._periodic(f, axis, band)
             return
-        lo, lo_src, hi, hi_src = self._copies[axis]
+        lo, lo_src, hi, hi_src = self._planes(axis, band)
         # my low ghosts are my low neighbour's last interior planes (its lo_src), my high
         # ghosts my high neighbour's first (its hi_src): I send mine the other way
         from_low, from_high = self._exchange(f, axis, (hi_src, lo_src), (lo, hi))
         f[lo] = from_low
         f[hi] = from_high
 
-    def _accumulate_axis(self, field, axis: int) -> None:
+    def _accumulate_axis(self, field, axis: int, band=None) -> None:
         if axis not in self.neighbours:
-            super()._accumulate_axis(field, axis)
+            super()._accumulate_axis(field, axis, band)
             return
-        lo, lo_owner, hi, hi_owner = self._copies[axis]
+        lo, lo_owner, hi, hi_owner = self._planes(axis, band)
         # my low ghosts belong to my low neighbour's last planes, my high ghosts to my
         # high neighbour's first: what arrives from the low neighbour (its high ghosts)
         # is added to my first planes, from the high one to my last

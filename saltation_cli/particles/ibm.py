@@ -24,7 +24,12 @@ from saltation_cli.halo import Halo
 from saltation_cli.kernels.coupling import marker_loads
 from saltation_cli.kernels.delta import half_width
 from saltation_cli.kernels.ibm.slabs import stencil_slabs
-from saltation_cli.kernels.ibm.stencils import CHUNK, build_stencils, stencil_width
+from saltation_cli.kernels.ibm.stencils import (
+    CHUNK,
+    build_stencils,
+    stencil_band,
+    stencil_width,
+)
 from saltation_cli.kernels.ibm.transfer import interpolate_slip, spread_stencils
 from saltation_cli.particles.markers import sphere_markers
 
@@ -241,6 +246,8 @@ class MarkerStencils:
             )
         # the slabs are laid out on the one-ghost layout's n + 2 stored x indices
         self.nslab = int(stencil_slabs(*args, self._cells_x + 2, self.order, self.start))
+        #: the stored y rows the stencils reach (the forcing's halo band)
+        self.band = tuple(int(j) for j in stencil_band(self.idx, self.cnt))
 
 
 class ForcingResult(NamedTuple):
@@ -297,8 +304,8 @@ def direct_forcing(
     ----------
     vel : (3, nx+2g, ny+2g, nz+2g) C-contiguous staggered velocity of ``grid`` (the
         predictor); updated in place, all ghosts refilled on return unless ``full_halo`` is
-        False (then only the wall ghosts are, and the periodic ones are zero: the
-        projection fills them).
+        False (then only the wall ghosts are, and the periodic ones are not valid: zero in
+        the rows the stencils reach; the projection fills them).
     grid : the :class:`~saltation_cli.domain.Domain` of ``vel``. Each sweep fills the
         ghosts (the interpolation reads the periodic images), spreads into the velocity
         with the periodic ghosts zeroed, and adds what landed in them to their owners
@@ -369,6 +376,12 @@ def direct_forcing(
     halo = st.halo
     walls = tuple(a for a in range(3) if not grid.periodic[a])
     periodic = any(grid.periodic)
+    # after the first fill, only the rows the stencils reach change: the periodic
+    # ghosts' zeroing, reverse and refill are limited to them (the same values); on
+    # ranks, the rows of every rank's (a neighbour's exchange must match in shape)
+    band = st.band
+    if grid.comm is not None:
+        band = (-int(grid.max_over_ranks(-band[0])), int(grid.max_over_ranks(band[1])))
     halo.fill_velocity(vel)
     done = 0
     n = 0  # entries of history
@@ -384,20 +397,24 @@ def direct_forcing(
         if s == sweeps or history[s] <= tolerance:
             break
         if periodic:  # the ghosts receive the increments of their owners
-            halo.zero_periodic(vel)
+            halo.zero_periodic(vel, band)
         spread_stencils(
             f_l, dv, dt, st.idx, st.wts, st.cnt, st.inv_h, vel, out, with_out, marker_force,
             st.order, st.start, st.nslab,
         )  # fmt: skip
         done += 1
-        if periodic:
-            halo.accumulate(vel)
         if s + 1 < sweeps or measure_last:
-            halo.fill_velocity(vel)  # the next interpolation reads every ghost
+            # the next interpolation reads every ghost (of the band)
+            if periodic:
+                halo.accumulate_fill(vel, band)
+            else:
+                halo.fill_velocity(vel)
         else:
+            if periodic:
+                halo.accumulate(vel, band)
             halo.fill_velocity(vel, walls)
     if with_out and periodic:
-        halo.accumulate(force_out)
+        halo.accumulate(force_out, band)
     if full_halo:
         halo.fill_velocity(vel)
     history = history[:n]

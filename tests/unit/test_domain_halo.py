@@ -140,3 +140,29 @@ def test_ghost_width_covers_every_delta_kernel_stencil(name):
             touched = k[np.abs(k + stag - x) < hw]
             stored = touched + (g - 1 if stag == 0.0 else g)
             assert stored.min() >= 0 and stored.max() <= n + 2 * g - 1, (name, x, stag)
+
+
+@pytest.mark.parametrize("faces", ["channel", "periodic"])
+@pytest.mark.parametrize("band", [None, (1, 5)])
+def test_accumulate_fill_is_accumulate_then_fill(faces, band):
+    """Halo.accumulate_fill (the z axis's reverse and fill in one pass, z filled first)
+    equals accumulate, then fill_velocity, to the bit; with a band, the rows outside it
+    are left as they were (those the wall fill does not touch: 5..7 of 0..10)."""
+    from saltation_cli.halo import Halo
+
+    codes = (
+        (PERIODIC, PERIODIC, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC)
+        if faces == "channel"
+        else (PERIODIC,) * 6
+    )
+    dom = Domain(StaggeredGrid((6, 7, 8), (1.0, 1.0, 1.0), codes), ghosts=2)
+    halo = Halo(dom)
+    rng = np.random.default_rng(3)
+    vel = rng.standard_normal((3, *dom.shape))
+    a, b = vel.copy(), vel.copy()
+    halo.accumulate(a, band)
+    halo.fill_velocity(a, band=band)
+    halo.accumulate_fill(b, band)
+    np.testing.assert_array_equal(a, b)
+    if band is not None and faces == "channel":
+        np.testing.assert_array_equal(b[:, :, 5:8], vel[:, :, 5:8])

@@ -297,3 +297,41 @@ def test_forcing_independent_of_thread_count():
         numba.set_num_threads(threads)
     for a, b in zip(out[0], out[1], strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("measure_last", [True, False])
+def test_halo_band_gives_the_same_forcing(measure_last):
+    """The forcing's halo work limited to the rows its stencils reach (``band``) gives
+    the same field, forces and slips, to the bit, as the halo over every row."""
+    from saltation_cli.particles.ibm import MarkerStencils
+
+    grid = Domain(
+        StaggeredGrid(
+            (N, N, N), (1.0, 1.0, 1.0), (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
+        ),
+        ghosts=G,
+    )
+    # low in the box, across the x and z seams: the band is the lower rows
+    centres = np.array([[0.02, 0.15, 0.97], [0.5, 0.2, 0.5]])
+    ms = MarkerSet.from_spheres(
+        centres, [4 * DX, 3 * DX], DX, lengths=grid.lengths, periodic=grid.periodic
+    )
+    rng = np.random.default_rng(5)
+    vel0 = grid.new_velocity()
+    vel0[...] = rng.standard_normal(vel0.shape)
+    target = 0.1 * rng.standard_normal((len(ms), 3))
+    out = []
+    for whole in (False, True):
+        st = MarkerStencils(grid, ms.positions, dl.KERNEL_ROMA3)
+        assert 0 < st.band[1] < grid.shape[1] // 2
+        if whole:
+            st.band = (0, grid.shape[1])
+        v, fo = vel0.copy(), np.zeros_like(vel0)
+        res = direct_forcing(
+            v, grid, ms, target, DT, 3, dl.KERNEL_ROMA3, fo, stencils=st,
+            measure_last=measure_last, full_halo=measure_last,
+        )  # fmt: skip
+        inner = grid.interior_of(v) if not measure_last else v
+        out.append((inner, fo, res.marker_force, res.history))
+    for a, b in zip(out[0], out[1], strict=True):
+        np.testing.assert_array_equal(a, b)

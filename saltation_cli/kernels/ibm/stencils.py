@@ -244,3 +244,22 @@ def refresh_markers(
             centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, lengths,
             shape, ghosts, positions, target, idx, wts, cnt, p0, p1,
         )  # fmt: skip
+
+
+@njit(cache=True)
+def stencil_band(idx, cnt):
+    """(j0, j1): the stored y indices of every marker's stencil lie in j0 <= j < j1 (rows 2
+    and 3, the y face and centre stencils); (0, 0) without markers. The rows the forcing
+    reads and writes, to which it limits its halo work (:class:`saltation_cli.halo.Halo`'s
+    ``band``)."""
+    lo = np.iinfo(np.int64).max
+    hi = -1
+    for p in range(cnt.shape[0]):
+        for row in range(2, 4):
+            for q in range(cnt[p, row]):
+                j = np.int64(idx[p, row, q])
+                lo = min(lo, j)
+                hi = max(hi, j)
+    if hi < 0:
+        return np.int64(0), np.int64(0)
+    return lo, hi + 1
