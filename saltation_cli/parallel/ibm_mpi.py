@@ -36,6 +36,7 @@ import numpy as np
 
 from saltation_cli.domain import Domain
 from saltation_cli.grid import NO_SLIP
+from saltation_cli.kernels.ibm.layout import place_markers, sorted_markers
 from saltation_cli.parallel.dem_mpi import DistributedDEM
 from saltation_cli.parallel.particle_exchange import (
     ParticleExchange,
@@ -224,32 +225,13 @@ class DistributedImmersedSpheres:
 
     def _markers_of(self, spheres: np.ndarray) -> dict[str, np.ndarray]:
         """The markers in this block of the entries ``spheres`` (each sphere once, at its
-        owner's position): block positions, weights, offsets, sphere ids, and the unwrapped
-        absolute positions."""
+        owner's position): :func:`markers_in_block`."""
         e = self._entries
         parts = [self._layout(float(e["radius"][s])) for s in spheres]
-        if not parts:
-            z3 = np.zeros((0, 3))
-            return {"local": z3, "weights": np.zeros(0), "offsets": z3,
-                    "ids": np.zeros(0, np.int64), "absolute": z3}  # fmt: skip
-        offsets = np.concatenate([p[0] for p in parts])
-        weights = np.concatenate([p[1] for p in parts])
-        sphere = np.repeat(spheres, [len(p[1]) for p in parts])
-        absolute = e["position"][sphere] + offsets
-        box = absolute.copy()
-        for a in np.flatnonzero(self.periodic):  # into the box, as on one process
-            box[:, a] = np.mod(box[:, a], self.lengths[a])
-            box[box[:, a] >= self.lengths[a], a] = 0.0
-        inside = np.ones(len(box), bool)
-        for a in np.flatnonzero(self.split):
-            inside &= (box[:, a] >= self.low[a]) & (box[:, a] < self.high[a])
-        local = box[inside] - np.where(self.split, self.low, 0.0)
-        for a in np.flatnonzero(self.split):  # rounding must not take one outside
-            np.clip(local[:, a], 0.0, np.nextafter(self._stencil_lengths[a], 0.0), local[:, a])
-        return {
-            "local": local, "weights": weights[inside], "offsets": offsets[inside],
-            "ids": e["ids"][sphere[inside]], "absolute": absolute[inside],
-        }  # fmt: skip
+        return markers_in_block(
+            spheres, parts, e["position"], e["ids"], self.periodic, self.lengths,
+            self.split, self.low, self.high, self._stencil_lengths,
+        )  # fmt: skip
 
     def _bed_markers(self, skip_buried: bool) -> dict[str, np.ndarray]:
         """The fixed spheres' markers in this block, laid out once (sorted by cell), those
@@ -267,36 +249,75 @@ class DistributedImmersedSpheres:
         return self._by_cell(m)
 
     def _by_cell(self, m: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The markers ``m`` sorted by cell (x, then y, then z): the forcing's loops then
-        walk the field in its memory order."""
-        cell = np.floor(m["local"] / self.h).astype(np.int64)
-        n = np.asarray(self.grid.cells, dtype=np.int64) + 2  # a marker may round to n
-        order = np.argsort((cell[:, 0] * n[1] + cell[:, 1]) * n[2] + cell[:, 2], kind="stable")
-        return {k: v[order] for k, v in m.items()}
+        """The markers ``m`` sorted by cell (:func:`sorted_by_cell`)."""
+        return sorted_by_cell(m, self.h, self.grid.cells)
 
     def _lay_out_markers(self, known: MarkerStencils | None) -> None:
-        """The markers of this step: the bed's and the mobile spheres' at their current
-        positions, their target velocities ``u_p + omega_p x r_l`` and stencils."""
+        """The markers of this step: the bed's (laid out once) and the mobile spheres' at
+        their current positions (:func:`~saltation_cli.kernels.ibm.layout.place_markers`,
+        sorted by cell), their target velocities ``u_p + omega_p x r_l`` and stencils.
+        ``known``: the last step's stencils (None: the bed's rows are set up anew)."""
         e = self._entries
-        mobile = self._sphere_entry[~e["fixed"][self._sphere_entry]]
-        m = self._by_cell(self._markers_of(mobile))
+        mobile = self._sphere_entry[~e["fixed"][self._sphere_entry]].astype(np.int64)
         bed = self._bed
-        self.n_fixed_markers = len(bed["ids"])
-        ids = np.concatenate([bed["ids"], m["ids"]])
-        self._markers = MarkerSet(
-            np.ascontiguousarray(np.concatenate([bed["local"], m["local"]])),
-            np.concatenate([bed["weights"], m["weights"]]),
-            self._entry_of(ids).astype(np.int64),
-            np.ascontiguousarray(np.concatenate([bed["offsets"], m["offsets"]])),
-        )
+        nf = len(bed["ids"])
+        self.n_fixed_markers = nf
+        pattern = self._patterns(e["radius"])
+        room = nf + int(np.diff(self._pattern_first)[pattern[mobile]].sum())
+        buf = self._marker_buffers(room, nf, known is None)
+        scratch = [np.empty((room - nf, 3)), np.empty(room - nf), np.empty((room - nf, 3)),
+                   np.empty(room - nf, np.int64), np.empty((room - nf, 3)),
+                   np.empty(room - nf, np.int64)]  # fmt: skip
+        keys = np.asarray(self.grid.cells, dtype=np.int64) + 2  # a marker may round to n
+        top = np.nextafter(self._stencil_lengths, 0.0)
+        m = place_markers(
+            mobile, pattern, self._pattern_first, self._pattern_offsets,
+            self._pattern_weights, e["position"], e["velocity"], e["omega"], self.periodic,
+            self.lengths, self.split, self.low, self.high, top, self.h, keys, *scratch,
+        )  # fmt: skip
+        local, weight, offset, owner, target = buf
+        sorted_markers(m, scratch[5], *scratch[:5], nf, *buf)
+        owner[:nf] = self._entry_of(bed["ids"])
+        n = nf + m
+        self._markers = MarkerSet(local[:n], weight[:n], owner[:n], offset[:n])
+        self._target = target[:n]
         ms = self._markers
-        self._target = np.ascontiguousarray(
-            e["velocity"][ms.owner] + np.cross(e["omega"][ms.owner], ms.offsets)
-        )
         self._stencils = MarkerStencils(
             self.grid, ms.positions, self.kernel_id, halo=self.halo,
-            lengths=self._stencil_lengths, known=known, first=self.n_fixed_markers,
+            lengths=self._stencil_lengths, known=known, first=nf,
         )  # fmt: skip
+
+    def _patterns(self, radius: np.ndarray) -> np.ndarray:
+        """Per entry, the index of its marker pattern (by radius) in the concatenated
+        ``_pattern_*`` arrays, which are rebuilt when a radius is new."""
+        radii, index = np.unique(radius, return_inverse=True)
+        key = tuple(float(r) for r in radii)
+        if key != getattr(self, "_pattern_key", None):
+            parts = [self._layout(r) for r in key]
+            self._pattern_first = np.cumsum([0] + [len(p[1]) for p in parts]).astype(np.int64)
+            self._pattern_offsets = np.ascontiguousarray(
+                np.concatenate([p[0] for p in parts]) if parts else np.zeros((0, 3))
+            )
+            self._pattern_weights = np.concatenate([p[1] for p in parts]) if parts else np.zeros(0)
+            self._pattern_key = key
+        return index.astype(np.int64).reshape(-1)
+
+    def _marker_buffers(self, room: int, nf: int, anew: bool) -> tuple[np.ndarray, ...]:
+        """(positions, weights, offsets, owners, targets) with room for ``room`` markers,
+        the bed's ``nf`` first (their positions, weights, offsets and targets, which do
+        not change): kept from step to step, grown with a margin when short."""
+        buf = getattr(self, "_buffers", None)
+        if anew or buf is None or len(buf[1]) < room:
+            size = room + room // 8 + 64
+            buf = (np.empty((size, 3)), np.empty(size), np.empty((size, 3)),
+                   np.empty(size, np.int64), np.empty((size, 3)))  # fmt: skip
+            bed = self._bed
+            e = self._entries
+            owner = self._entry_of(bed["ids"])
+            buf[0][:nf], buf[1][:nf], buf[2][:nf] = bed["local"], bed["weights"], bed["offsets"]
+            buf[4][:nf] = e["velocity"][owner] + np.cross(e["omega"][owner], bed["offsets"])
+            self._buffers = buf
+        return buf
 
     # -- the loads ------------------------------------------------------------------------
     def _inner_partials(self, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -394,3 +415,45 @@ def _lor():
     from mpi4py import MPI
 
     return MPI.LOR
+
+
+def markers_in_block(
+    spheres, parts, centres, ids, periodic, lengths, split, low, high, stencil_lengths
+) -> dict[str, np.ndarray]:
+    """The markers in a block of the spheres ``spheres`` (indices into ``centres`` and
+    ``ids``), sphere ``spheres[q]`` with the pattern ``parts[q]`` (offsets, weights): block
+    positions (``local``), weights, offsets, sphere ids and the unwrapped absolute
+    positions. A position is taken into the box on a periodic axis and kept if in
+    ``low <= x < high`` along the split axes. The numpy form (the bed, laid out once) of
+    :func:`~saltation_cli.kernels.ibm.layout.place_markers`."""
+    if not len(parts):
+        z3 = np.zeros((0, 3))
+        return {"local": z3, "weights": np.zeros(0), "offsets": z3,
+                "ids": np.zeros(0, np.int64), "absolute": z3}  # fmt: skip
+    offsets = np.concatenate([p[0] for p in parts])
+    weights = np.concatenate([p[1] for p in parts])
+    sphere = np.repeat(spheres, [len(p[1]) for p in parts])
+    absolute = centres[sphere] + offsets
+    box = absolute.copy()
+    for a in np.flatnonzero(periodic):  # into the box, as on one process
+        box[:, a] = np.mod(box[:, a], lengths[a])
+        box[box[:, a] >= lengths[a], a] = 0.0
+    inside = np.ones(len(box), bool)
+    for a in np.flatnonzero(split):
+        inside &= (box[:, a] >= low[a]) & (box[:, a] < high[a])
+    local = box[inside] - np.where(split, low, 0.0)
+    for a in np.flatnonzero(split):  # rounding must not take one outside
+        np.clip(local[:, a], 0.0, np.nextafter(stencil_lengths[a], 0.0), local[:, a])
+    return {
+        "local": local, "weights": weights[inside], "offsets": offsets[inside],
+        "ids": ids[sphere[inside]], "absolute": absolute[inside],
+    }  # fmt: skip
+
+
+def sorted_by_cell(m: dict[str, np.ndarray], h, cells) -> dict[str, np.ndarray]:
+    """The markers ``m`` stably sorted by cell (x, then y, then z): the forcing's loops
+    then walk the field in its memory order."""
+    cell = np.floor(m["local"] / h).astype(np.int64)
+    n = np.asarray(cells, dtype=np.int64) + 2  # a marker may round to n
+    order = np.argsort((cell[:, 0] * n[1] + cell[:, 1]) * n[2] + cell[:, 2], kind="stable")
+    return {k: v[order] for k, v in m.items()}
