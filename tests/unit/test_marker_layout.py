@@ -72,3 +72,15 @@ def test_kernel_layout_equals_the_numpy_layout(split):
     np.testing.assert_array_equal(dst[3][at:], owner_ref)
     np.testing.assert_array_equal(dst[4][at:], target_ref)
     assert np.all(dst[1][:at] == -1.0)
+
+
+@pytest.mark.parametrize(
+    "n, span", [(0, 5), (1, 5), (1000, 7), (5000, 10**9), (300, 2**40), (4000, 2**22)]
+)
+def test_stable_argsort_is_numpys(n, span):
+    """The radix sort's permutation is numpy's stable one (ties in order, negative keys,
+    one to three digits)."""
+    from saltation_cli.kernels.ibm.layout import stable_argsort
+
+    key = np.random.default_rng(n).integers(-span // 3, span, n).astype(np.int64)
+    np.testing.assert_array_equal(stable_argsort(key), np.argsort(key, kind="stable"))

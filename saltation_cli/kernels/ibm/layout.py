@@ -92,6 +92,41 @@ def place_markers(
     return m
 
 
+@njit(cache=True)
+def stable_argsort(key):
+    """The permutation that sorts the int64 ``key`` stably (as ``np.argsort(key,
+    kind="stable")``): a least-significant-digit radix sort on 16-bit digits of
+    ``key - key.min()``, O(n) per digit: 1.7e6 keys of 27 bits in 0.09 s, where a merge
+    sort took 0.4 s and 11-bit digits (three passes) 0.13 s."""
+    n = key.shape[0]
+    order = np.arange(n)
+    if n < 2:
+        return order
+    lo = key.min()
+    span = key.max() - lo
+    tmp = np.empty(n, np.int64)
+    count = np.empty(65536, np.int64)
+    shift = 0
+    while True:
+        count[:] = 0
+        for j in range(n):
+            count[((key[order[j]] - lo) >> shift) & 0xFFFF] += 1
+        total = 0
+        for b in range(65536):  # the first slot of each digit
+            c = count[b]
+            count[b] = total
+            total += c
+        for j in range(n):
+            p = order[j]
+            d = ((key[p] - lo) >> shift) & 0xFFFF
+            tmp[count[d]] = p
+            count[d] += 1
+        order, tmp = tmp, order
+        shift += 16
+        if (span >> shift) == 0:
+            return order
+
+
 @njit(cache=True, error_model="numpy")
 def sorted_markers(
     count, key, local, weight, offset, owner, target, at, dst_local, dst_weight, dst_offset,
@@ -99,7 +134,7 @@ def sorted_markers(
 ):  # fmt: skip
     """The first ``count`` markers of :func:`place_markers` stably sorted by ``key``,
     written from index ``at`` on into the ``dst_*`` arrays."""
-    order = np.argsort(key[:count], kind="mergesort")
+    order = stable_argsort(key[:count])
     for j in range(count):
         p = order[j]
         d = at + j
