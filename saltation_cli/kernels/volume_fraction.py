@@ -73,15 +73,19 @@ def box_fraction_sampled(dx, dy, dz, hx, hy, hz, r, samples):
 
 
 @njit(cache=True)
-def add_sphere_fractions(centres, radii, h, shape, first, offset, samples, out):
+def add_sphere_fractions(centres, radii, h, shape, first, offset, samples, out, origin=None):
     """Add every sphere's volume fraction into the interior of ``out`` (n + 2 per axis):
     cut cells by the level set (``samples`` = 0) or a ``samples``^3 lattice.
 
     Sphere p is added at each of its copies ``offset[first[p]:first[p + 1]]`` (itself and
     its periodic images: :func:`~saltation_cli.kernels.images.sphere_copies`, reach
-    r + h), each clipped to the block's cells; no index is wrapped.
+    r + h), each clipped to the block's cells; no index is wrapped. ``origin`` (3,) int64:
+    the block is the cells ``origin .. origin + n - 1`` of a larger grid (the cell
+    ``origin`` at ``out[1, 1, 1]``; None: 0), the cells' positions those of that grid, so
+    that a block's values equal its window of the whole grid's to the bit.
     """
-    n = (shape[0], shape[1], shape[2])
+    n = (out.shape[0] - 2, out.shape[1] - 2, out.shape[2] - 2)
+    o = np.zeros(3, np.int64) if origin is None else origin
     lo = np.empty(3, np.int64)
     hi = np.empty(3, np.int64)
     for p in range(centres.shape[0]):
@@ -93,8 +97,8 @@ def add_sphere_fractions(centres, radii, h, shape, first, offset, samples, out):
                 centres[p, 2] + offset[m, 2],
             )
             for a in range(3):  # 0-based cell indices of the low and high corners
-                lo[a] = max(int(np.floor((c[a] - r) / h[a])), 0)
-                hi[a] = min(int(np.floor((c[a] + r) / h[a])), n[a] - 1)
+                lo[a] = max(int(np.floor((c[a] - r) / h[a])), 0, o[a])
+                hi[a] = min(int(np.floor((c[a] + r) / h[a])), shape[a] - 1, o[a] + n[a] - 1)
             for i in range(lo[0], hi[0] + 1):
                 dx = (i + 0.5) * h[0] - c[0]
                 for j in range(lo[1], hi[1] + 1):
@@ -106,8 +110,9 @@ def add_sphere_fractions(centres, radii, h, shape, first, offset, samples, out):
                         else:
                             frac = box_fraction(dx, dy, dz, h[0], h[1], h[2], r)
                         if frac > 0.0:
-                            v = out[i + 1, j + 1, k + 1] + frac
-                            out[i + 1, j + 1, k + 1] = v if v < 1.0 else 1.0
+                            ii, jj, kk = i - o[0] + 1, j - o[1] + 1, k - o[2] + 1
+                            v = out[ii, jj, kk] + frac
+                            out[ii, jj, kk] = v if v < 1.0 else 1.0
 
 
 def box_fraction_ref(dx, dy, dz, hx, hy, hz, r):

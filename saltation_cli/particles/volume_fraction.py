@@ -18,8 +18,12 @@ def solid_fraction(
     *,
     method: str = "level_set",
     samples: int = 8,
+    block: tuple | None = None,
 ) -> np.ndarray:
     """Cell-centred solid volume fraction (ghosts included, zero) of spheres on ``grid``.
+
+    ``block`` = (offset, cells): only the cells ``offset .. offset + cells - 1`` (a rank's
+    block), shaped ``cells + 2``; equal to that window of the whole grid's to the bit.
 
     ``method="level_set"``: the corner level-set estimate of Kempe & Fröhlich (2012),
     Eq. (33), second order in dx (cheap: the coupling's choice). ``method="sampled"``: the
@@ -30,7 +34,11 @@ def solid_fraction(
         raise ValueError(f"unknown volume-fraction method {method!r}; known: {METHODS}")
     if method == "sampled" and samples < 1:
         raise ValueError("samples must be at least 1")
-    out = grid.new_field()
+    if block is None:
+        out, origin = grid.new_field(), None
+    else:
+        out = np.zeros(tuple(int(n) + 2 for n in block[1]))
+        origin = np.asarray(block[0], dtype=np.int64)
     centres = np.ascontiguousarray(centres, dtype=np.float64).reshape(-1, 3)
     radii = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1)
     h = np.asarray(grid.spacing, dtype=float)
@@ -41,6 +49,7 @@ def solid_fraction(
     )
     shape = np.asarray(grid.cells, dtype=np.int64)
     add_sphere_fractions(
-        centres, radii, h, shape, first, offset, int(samples) if method == "sampled" else 0, out
-    )
+        centres, radii, h, shape, first, offset, int(samples) if method == "sampled" else 0, out,
+        origin,
+    )  # fmt: skip
     return out

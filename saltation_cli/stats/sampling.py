@@ -88,10 +88,11 @@ class FluidFraction:
             return self._held
         from saltation_cli.particles.volume_fraction import solid_fraction
 
-        alpha = solid_fraction(m.grid, m.particles.position, m.particles.radius)
-        dom = m.solver.domain  # a rank's block: its window of the whole grid's
-        window = tuple(slice(1 + o, 1 + o + n) for o, n in zip(dom.offset, dom.cells, strict=True))
-        fluid = np.clip(1.0 - alpha[window], 0.0, 1.0)
+        dom = m.solver.domain  # a rank's block: its cells only
+        alpha = solid_fraction(
+            m.grid, m.particles.position, m.particles.radius, block=(dom.offset, dom.cells)
+        )
+        fluid = np.clip(1.0 - alpha[1:-1, 1:-1, 1:-1], 0.0, 1.0)
         if m.held:
             self._held = fluid
         return fluid

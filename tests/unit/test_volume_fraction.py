@@ -64,3 +64,26 @@ def test_sampled_overlap_recovers_the_sphere_volume():
         assert errors[0] < 5e-4 and errors[1] < 5e-5
     with pytest.raises(ValueError, match="method"):
         solid_fraction(grid, centre[None, :], np.array([0.5]), method="exact")
+
+
+@pytest.mark.parametrize("method", ["level_set", "sampled"])
+def test_block_is_its_window_of_the_whole_grid(method):
+    """A rank's block (``block=(offset, cells)``) holds its window of the whole grid's
+    solid fraction, to the bit: touching spheres (the clip at 1), spheres across the
+    periodic seams and across the block edges."""
+    grid = StaggeredGrid((24, 12, 20), (2.4, 1.2, 2.0), CHANNEL)
+    rng = np.random.default_rng(2)
+    centres = rng.random((30, 3)) * [2.4, 1.2, 2.0]
+    centres[:3] = [[0.05, 0.3, 1.0], [1.2, 0.6, 1.95], [1.25, 0.62, 1.9]]
+    radii = rng.uniform(0.15, 0.3, 30)
+    whole = solid_fraction(grid, centres, radii, method=method, samples=4)
+    for offset, cells in (
+        ((0, 0, 0), (24, 12, 20)),
+        ((8, 0, 5), (7, 12, 9)),
+        ((20, 0, 15), (4, 12, 5)),
+    ):
+        part = solid_fraction(grid, centres, radii, method=method, samples=4, block=(offset, cells))
+        assert part.shape == tuple(n + 2 for n in cells)
+        window = tuple(slice(1 + o, 1 + o + n) for o, n in zip(offset, cells, strict=True))
+        np.testing.assert_array_equal(part[1:-1, 1:-1, 1:-1], whole[window])
+        assert not part[0].any() and not part[-1].any()
