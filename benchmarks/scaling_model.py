@@ -16,15 +16,17 @@ from __future__ import annotations
 
 C_NS = 50.3  # ns/cell/step of one core (bench fluid 256x128x128, 1 rank x 1 thread)
 # per flow: component fills of the halo per step, ghost width, compute relative to C_NS
-# (laden: the IBM forcing, loads and DEM; 2.43x the single-phase step measured on the
-# paper's own grid and bed on 2 ranks, 7.23 s against 2.97 s, 2026-12-21)
-LADEN = 2.43
+# (laden: the IBM forcing, loads and DEM; 2.36x the single-phase step measured on the
+# paper's own grid and bed on 2 ranks, 7.01 s against 2.97 s, 2026-12-22; 2.43x, 7.23 s,
+# before the markers' layout kernel)
+LADEN = 2.36
 FLOWS = {"single-phase": (10, 1, 1.0), "laden (3 IBM sweeps)": (28, 2, LADEN)}
 # the spheres' messages: collectives per laden step (IBM ghosts, plan and loads back: 3;
 # DEM migration, plan and ghosts: 3; per DEM sub-step a ghost refresh and a reduction,
-# 8 sub-steps in the paper's case: 16), each an mpi4py all-to-all of Python objects
-# reaching every rank: (P - 1) messages at ALPHA_OBJECT each (pickling included; an
-# assumption, not measured at scale)
+# 8 sub-steps in the paper's case: 16), each a neighbourhood collective over the 8
+# neighbour ranks (since 2026-12-22; before, an all-to-all reaching every rank: P - 1
+# messages), at ALPHA_OBJECT a message (pickling included; an assumption, not measured
+# at scale)
 PARTICLE_COLLECTIVES = 22
 ALPHA_OBJECT = 5e-6
 # the paper's pipeline (cases/paper.toml, saltate validate): steps per phase, grid, and
@@ -84,18 +86,18 @@ def main() -> None:
                           f" {100 * eff:.0f} % |")  # fmt: skip
 
 
-def particle_seconds(ranks: int, neighbours: bool = False) -> float:
-    """The spheres' collectives of one laden step on ``ranks`` ranks (``neighbours``:
-    were they exchanged with the 8 neighbour ranks only)."""
+def particle_seconds(ranks: int, neighbours: bool = True) -> float:
+    """The spheres' collectives of one laden step on ``ranks`` ranks (``neighbours``: with
+    the 8 neighbour ranks only, as now; False: with every rank, as before 2026-12-22)."""
     peers = min(ranks - 1, 8) if neighbours else ranks - 1
     return PARTICLE_COLLECTIVES * peers * ALPHA_OBJECT
 
 
-def pipeline(neighbours: bool = False) -> None:
+def pipeline(neighbours: bool = True) -> None:
     """The paper's whole pipeline on 150 (15 x 10) and 600 (30 x 20) ranks: every step
     laden (the bed is held in the phases before the release), the LES grid split alike."""
     fills, ghosts, work = FLOWS["laden (3 IBM sweeps)"]
-    how = "the 8 neighbours only" if neighbours else "every rank (as now)"
+    how = "the 8 neighbours only (as now)" if neighbours else "every rank (as before)"
     for network, (beta, alpha) in NETWORKS.items():
         print(f"\n{network}: the paper's pipeline, spheres' messages to {how}")
         print("| phase | steps | grid | 15x10 ms/step | 15x10 h | 30x20 ms/step | 30x20 h |")
@@ -115,4 +117,4 @@ def pipeline(neighbours: bool = False) -> None:
 if __name__ == "__main__":
     main()
     pipeline()
-    pipeline(neighbours=True)
+    pipeline(neighbours=False)

@@ -26,7 +26,7 @@ ids, as there. The partners of the contact history are kept by id between the bu
 one-process DEM's to the bit, on any rank count (``tests/parallel/dem_check.py``), for
 spheres numbered by their ids as a run numbers them.
 
-A sub-step's messages are one ``Alltoallv`` of the ghosts' doubles, packed
+A sub-step's messages are one ``Neighbor_alltoallv`` of the ghosts' doubles, packed
 (:meth:`~saltation_cli.parallel.particle_exchange.ParticleExchange.send_doubles`), and
 one ``Allreduce`` of a flag; migration and the ghost plan, at the list rebuilds, travel
 as Python objects.

@@ -19,8 +19,13 @@ maps it back to positions in whatever set of spheres (owned and ghosts) a kernel
 over. The owned spheres are kept sorted by id, so their order does not depend on where
 they came from (the same sums on any rank count).
 
-The messages are Python objects through mpi4py (one ``alltoall`` per call: a few
-thousand spheres a step); the arrays travel as they are (no change of a bit).
+The messages go to the neighbour blocks only (the up to 8 around a rank's, itself
+among them across a periodic face of a short axis), over a graph communicator:
+``neighbor_alltoall`` of Python objects (a few thousand spheres a step), and
+``Neighbor_alltoallv`` of packed doubles for the DEM's every sub-step; the arrays travel
+as they are (no change of a bit), and arrive in rank order as an all-to-all would bring
+them. A sphere may therefore reach (``reach``) less than a block width beyond its own
+block, and move less than that in a step: otherwise the exchange stops with an error.
 """
 
 from __future__ import annotations
@@ -127,13 +132,35 @@ class ParticleExchange:
         self.counts = {0: decomposition.px, 2: decomposition.pz}
         #: the time spent in the exchanges' messages so far [s]
         self.seconds = 0.0
+        #: the ranks of the blocks around this one (itself included), ascending
+        self.neighbours = neighbour_ranks(decomposition, comm.Get_rank(), self.periodic)
+        #: along x and z, whether the neighbours are the whole row of blocks (then any
+        #: reach is fine), and the narrowest block (the reach must stay below it)
+        self._ring = {a: self.counts[a] <= (3 if self.periodic[a] else 2) for a in (0, 2)}
+        self._width = {a: float(np.diff(self.edges[a]).min()) for a in (0, 2)}
+        self.graph = comm.Create_dist_graph_adjacent(
+            self.neighbours, self.neighbours, reorder=False
+        )
 
     def _alltoall(self, parts: list) -> list:
-        """``comm.alltoall``, its time added to ``seconds`` (for the benchmarks)."""
+        """The parts for the neighbours (aligned with ``neighbours``) sent, theirs for this
+        rank returned in the same order (``neighbor_alltoall``), its time added to
+        ``seconds`` (for the benchmarks)."""
         t0 = time.perf_counter()
-        out = self.comm.alltoall(parts)
+        out = self.graph.neighbor_alltoall(parts)
         self.seconds += time.perf_counter() - t0
         return out
+
+    def _check_reach(self, reach: np.ndarray) -> None:
+        """A ValueError unless every ``reach`` stays within the neighbour blocks."""
+        r = float(np.max(reach, initial=0.0))
+        for a, name in ((0, "x"), (2, "z")):
+            if not self._ring[a] and r >= self._width[a]:
+                raise ValueError(
+                    f"a sphere reaches {r:.4g} m beyond its centre, a block along {name} is"
+                    f" {self._width[a]:.4g} m wide: the spheres' messages go to the"
+                    " neighbour blocks only (use fewer ranks along that axis)"
+                )
 
     # -- ownership ------------------------------------------------------------------------
     def owners(self, position: np.ndarray) -> np.ndarray:
@@ -159,9 +186,13 @@ class ParticleExchange:
         (spheres, extra). Collective."""
         extra = extra or {}
         owner = self.owners(state.position)
-        size = self.comm.Get_size()
+        if not np.isin(owner, self.neighbours).all():
+            raise RuntimeError(
+                "a sphere moved beyond the neighbour blocks in one step (the spheres'"
+                " messages go to the neighbour blocks only)"
+            )
         outgoing = []
-        for r in range(size):
+        for r in self.neighbours:
             mask = owner == r
             part = {name: getattr(state, name)[mask] for name in STATE_ARRAYS}
             part |= {f"extra.{k}": v[mask] for k, v in extra.items()}
@@ -197,11 +228,11 @@ class ParticleExchange:
         """Which owned spheres go to which rank as ghosts, with which shift (module
         notes): ``reach`` per owned sphere, how far [m] beyond its centre it must be seen.
         Collective (the receivers learn their order)."""
-        size = self.comm.Get_size()
         me = self.comm.Get_rank()
+        self._check_reach(reach)
         x, z = owned.position[:, 0], owned.position[:, 2]
         send, shifts = [], []
-        for r in range(size):
+        for r in self.neighbours:
             ix, iz = self.decomposition.coords(r)
             picks, moves = [], []
             for sx, mx in self._reaches(x, reach, 0, ix):
@@ -244,7 +275,7 @@ class ParticleExchange:
 
     def send_doubles(self, plan: GhostPlan, arrays: dict[str, np.ndarray]) -> dict:
         """:meth:`send` for float64 arrays, packed into one buffer and sent with
-        ``Alltoallv`` (no Python objects: the DEM's every sub-step); the same values to
+        ``Neighbor_alltoallv`` (no Python objects: the DEM's every sub-step); the same values to
         the bit. Collective."""
         from mpi4py import MPI
 
@@ -261,7 +292,7 @@ class ParticleExchange:
         recv_n = plan.counts * width
         back = np.empty((int(plan.counts.sum()), width))
         t0 = time.perf_counter()
-        self.comm.Alltoallv(
+        self.graph.Neighbor_alltoallv(
             [out, (send_n, _displacements(send_n)), MPI.DOUBLE],
             [back, (recv_n, _displacements(recv_n)), MPI.DOUBLE],
         )
@@ -286,16 +317,39 @@ class ParticleExchange:
         return ghosts, plan.shift
 
 
+def neighbour_ranks(decomposition: Decomposition, rank: int, periodic) -> list[int]:
+    """The ranks whose blocks touch ``rank``'s (x and z offsets -1, 0, +1; across the box
+    on a periodic axis), ``rank`` itself included, ascending and each once."""
+    ix, iz = decomposition.coords(rank)
+    px, pz = decomposition.px, decomposition.pz
+    out = set()
+    for dx in (-1, 0, 1):
+        jx = ix + dx
+        if periodic[0]:
+            jx %= px
+        elif not 0 <= jx < px:
+            continue
+        for dz in (-1, 0, 1):
+            jz = iz + dz
+            if periodic[2]:
+                jz %= pz
+            elif not 0 <= jz < pz:
+                continue
+            out.add(jx * pz + jz)
+    return sorted(out)
+
+
 @dataclass
 class GhostPlan:
-    """Where an owned sphere's ghost copies go (``send[r]``: the owned indices for rank
-    ``r``; ``shifts[r]`` their image shifts) and, on the receiving side, the order of the
-    ghosts (``order`` of what arrives, rank by rank; ``ids`` and ``shift`` of each ghost
-    in that order). Kept between neighbour-list builds: the same ghosts are refreshed."""
+    """Where an owned sphere's ghost copies go (``send[i]``: the owned indices for the
+    neighbour ``ParticleExchange.neighbours[i]``; ``shifts[i]`` their image shifts) and,
+    on the receiving side, the order of the ghosts (``order`` of what arrives, neighbour
+    by neighbour; ``ids`` and ``shift`` of each ghost in that order). Kept between
+    neighbour-list builds: the same ghosts are refreshed."""
 
     send: list[np.ndarray]
     shifts: list[np.ndarray]
     order: np.ndarray
     ids: np.ndarray
     shift: np.ndarray
-    counts: np.ndarray  # ghosts that came from each rank
+    counts: np.ndarray  # ghosts that came from each neighbour
