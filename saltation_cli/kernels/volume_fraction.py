@@ -73,7 +73,7 @@ def box_fraction_sampled(dx, dy, dz, hx, hy, hz, r, samples):
 
 
 @njit(cache=True)
-def add_sphere_fractions(centres, radii, h, shape, first, offset, samples, out, origin=None):
+def add_sphere_fractions(centres, radii, h, shape, first, offset, samples, out, origin):
     """Add every sphere's volume fraction into the interior of ``out`` (n + 2 per axis):
     cut cells by the level set (``samples`` = 0) or a ``samples``^3 lattice.
 
@@ -81,11 +81,11 @@ def add_sphere_fractions(centres, radii, h, shape, first, offset, samples, out, 
     its periodic images: :func:`~saltation_cli.kernels.images.sphere_copies`, reach
     r + h), each clipped to the block's cells; no index is wrapped. ``origin`` (3,) int64:
     the block is the cells ``origin .. origin + n - 1`` of a larger grid (the cell
-    ``origin`` at ``out[1, 1, 1]``; None: 0), the cells' positions those of that grid, so
-    that a block's values equal its window of the whole grid's to the bit.
+    ``origin`` at ``out[1, 1, 1]``; zeros for the whole grid), the cells' positions those of
+    that grid, so that a block's values equal its window of the whole grid's to the bit.
     """
     n = (out.shape[0] - 2, out.shape[1] - 2, out.shape[2] - 2)
-    o = np.zeros(3, np.int64) if origin is None else origin
+    o = origin
     lo = np.empty(3, np.int64)
     hi = np.empty(3, np.int64)
     for p in range(centres.shape[0]):

@@ -152,8 +152,9 @@ class ParticleExchange:
         return out
 
     def _check_reach(self, reach: np.ndarray) -> None:
-        """A ValueError unless every ``reach`` stays within the neighbour blocks."""
-        r = float(np.max(reach, initial=0.0))
+        """A ValueError on every rank unless every rank's ``reach`` stays within the
+        neighbour blocks (collective: no rank goes on into an exchange alone)."""
+        r = max(self.comm.allgather(float(np.max(reach, initial=0.0))))
         for a, name in ((0, "x"), (2, "z")):
             if not self._ring[a] and r >= self._width[a]:
                 raise ValueError(
@@ -186,7 +187,8 @@ class ParticleExchange:
         (spheres, extra). Collective."""
         extra = extra or {}
         owner = self.owners(state.position)
-        if not np.isin(owner, self.neighbours).all():
+        stray = not np.isin(owner, self.neighbours).all()
+        if any(self.comm.allgather(stray)):  # on every rank, or a collective would hang
             raise RuntimeError(
                 "a sphere moved beyond the neighbour blocks in one step (the spheres'"
                 " messages go to the neighbour blocks only)"

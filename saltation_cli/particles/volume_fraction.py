@@ -34,8 +34,8 @@ def solid_fraction(
         raise ValueError(f"unknown volume-fraction method {method!r}; known: {METHODS}")
     if method == "sampled" and samples < 1:
         raise ValueError("samples must be at least 1")
-    if block is None:
-        out, origin = grid.new_field(), None
+    if block is None:  # origin an array either way: one compiled signature
+        out, origin = grid.new_field(), np.zeros(3, np.int64)
     else:
         out = np.zeros(tuple(int(n) + 2 for n in block[1]))
         origin = np.asarray(block[0], dtype=np.int64)

@@ -65,6 +65,9 @@ class _OneRank:
     def Create_dist_graph_adjacent(self, sources, destinations, reorder=False):
         return None
 
+    def allgather(self, value):
+        return [value]
+
 
 def test_a_reach_beyond_the_neighbour_blocks_is_refused():
     """The spheres' messages go to the neighbour blocks only: a reach of a block width
