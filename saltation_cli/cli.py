@@ -111,10 +111,15 @@ def validate(
         _bad_case(exc, as_json, case)
     derived = derive(rc)
     if ranks is not None:
+        from saltation_cli.cli_ranks import rank_problems
+
         try:
             derived["parallel"] = derive_ranks(rc, ranks, derived)
         except DecompositionError as exc:
             _bad_case(CaseError([Problem(exc.key, exc.reason), *rc.warnings]), as_json, case)
+        problems = rank_problems(rc, ranks)  # what else stops the run on these ranks
+        if problems:
+            _bad_case(CaseError([*problems, *rc.warnings]), as_json, case)
     if as_json:
         _emit_json(
             {

@@ -51,10 +51,50 @@ def rank_problems(rc, ranks: int) -> list[Problem]:
         grids.append(tuple(rc.les_cells))
     for cells in grids:
         try:
-            decomposition_for(cells, ranks, rc.case.run.decomposition, ghost_width(rc))
+            d = decomposition_for(cells, ranks, rc.case.run.decomposition, ghost_width(rc))
         except DecompositionError as exc:
             where = "x".join(map(str, cells))
             return [Problem(exc.key, f"{exc.reason} (the {where} grid)")]
+        if cells == tuple(rc.dns_cells):
+            dns = d
+    return _sphere_reach_problems(rc, dns)
+
+
+def _sphere_reach_problems(rc, d) -> list[Problem]:
+    """The spheres' messages go to the neighbour blocks only
+    (:class:`~saltation_cli.parallel.particle_exchange.ParticleExchange`): a block must be
+    wider than a sphere's reach, its contact range (D_max plus the neighbour lists' skin
+    0.1 D_min plus the lubrication range) and its markers' stencils (D_max / 2 + 3 dx),
+    along every axis with more blocks than a rank's neighbours span."""
+    import numpy as np
+
+    from saltation_cli.parallel.decomposition import split
+
+    particles = rc.case.particles
+    if particles is None:
+        return []
+    mat = particles.material
+    d_all = rc.spheres.diameter if rc.spheres is not None else np.array([mat.diameter])
+    d_max, d_min = float(d_all.max()), float(d_all.min())
+    lub = float(mat.lubrication_range) * 0.5 * d_max if mat.lubrication else 0.0
+    h = rc.spacing
+    reach = max(d_max + 0.1 * d_min + lub, 0.5 * d_max + 3.0 * max(h))
+    faces = rc.case.domain.boundaries.names()
+    periodic = (faces[0] == "periodic", faces[4] == "periodic")
+    for axis, count, name, wrap in ((0, d.px, "x", periodic[0]), (2, d.pz, "z", periodic[1])):
+        if count <= (3 if wrap else 2):
+            continue  # every block along the axis is a neighbour
+        width = min(n for _, n in split(d.cells[axis], count)) * h[axis]
+        if reach >= width:
+            return [
+                Problem(
+                    "run.decomposition",
+                    f"{count} blocks along {name} are {width * 1e3:.3g} mm wide, less than a"
+                    f" sphere's reach ({reach * 1e3:.3g} mm: contacts and markers): the"
+                    " spheres' messages go to the neighbour blocks only; use fewer ranks"
+                    f" along {name}",
+                )
+            ]
     return []
 
 

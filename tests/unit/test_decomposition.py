@@ -178,3 +178,19 @@ def test_a_nan_on_any_rank_reaches_every_rank(values):
     assert math.isnan(dom.sum_over_ranks(1.0))
     assert Domain(grid, comm=_Ranks([1.0, 3.0, 2.0])).max_over_ranks(1.0) == 3.0
     assert Domain(grid, comm=_Ranks([0.1] * 10)).sum_over_ranks(0.1) == 1.0  # fsum: exact
+
+
+def test_validate_refuses_blocks_narrower_than_a_spheres_reach():
+    """The spheres' messages go to the neighbour blocks only: the paper's case on 600
+    ranks (30 x 20, blocks of 2 mm) is fine; on 2400 (60 x 40, blocks of 1 mm) a sphere's
+    contact range (D + 0.1 D = 1.1 mm) spans more than a block, an error with the key."""
+    assert (
+        runner.invoke(app, ["validate", str(CASES / "paper.toml"), "--ranks", "600"]).exit_code == 0
+    )
+    result = runner.invoke(
+        app, ["validate", str(CASES / "paper.toml"), "--ranks", "2400", "--json"]
+    )
+    assert result.exit_code == 2
+    errors = json.loads(result.stdout)["errors"]
+    assert errors[0]["path"] == "run.decomposition"
+    assert "60 blocks along x are 1 mm wide" in errors[0]["message"]
