@@ -67,7 +67,7 @@ kind = "interpolate"
 
 [[phases]]
 kind = "dns_develop"
-duration = 0.08
+duration = 0.16
 
 [[phases]]
 kind = "statistics"
@@ -126,8 +126,10 @@ def stopped(case_file, tmp_path_factory):
     proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120.0
     rows = out / "diagnostics.csv"
-    while time.monotonic() < deadline and proc.poll() is None:  # past the LES phase
-        if rows.exists() and len(rows.read_text().splitlines()) > 50:
+    while time.monotonic() < deadline and proc.poll() is None:
+        # a few steps into the DNS (the LES takes 22): over a second of it left, so the
+        # signal lands before the run ends on a fast host too
+        if rows.exists() and len(rows.read_text().splitlines()) > 26:
             break
         time.sleep(0.02)
     proc.send_signal(signal.SIGTERM)
