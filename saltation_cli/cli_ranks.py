@@ -69,6 +69,7 @@ def _sphere_reach_problems(rc, d) -> list[Problem]:
     import numpy as np
 
     from saltation_cli.parallel.decomposition import split
+    from saltation_cli.parallel.particle_exchange import contact_reach, marker_reach
 
     particles = rc.case.particles
     if particles is None:
@@ -76,9 +77,10 @@ def _sphere_reach_problems(rc, d) -> list[Problem]:
     mat = particles.material
     d_all = rc.spheres.diameter if rc.spheres is not None else np.array([mat.diameter])
     d_max, d_min = float(d_all.max()), float(d_all.min())
-    lub = float(mat.lubrication_range) * 0.5 * d_max if mat.lubrication else 0.0
+    lub = float(mat.lubrication_range) if mat.lubrication else 0.0
     h = rc.spacing
-    reach = max(d_max + 0.1 * d_min + lub, 0.5 * d_max + 3.0 * max(h))
+    r_max = 0.5 * d_max
+    reach = max(contact_reach(r_max, r_max, 0.1 * d_min, lub), marker_reach(r_max, max(h)))
     faces = rc.case.domain.boundaries.names()
     periodic = (faces[0] == "periodic", faces[4] == "periodic")
     for axis, count, name, wrap in ((0, d.px, "x", periodic[0]), (2, d.pz, "z", periodic[1])):

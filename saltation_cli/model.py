@@ -159,7 +159,6 @@ class ParticleFluidModel(FluidModel):
     free_fixed: np.ndarray | None = None
     held: bool = False
     rc: ResolvedCase | None = None
-    comm: object | None = None
 
     def step(self, dt: float) -> None:
         """The fluid step with the immersed-boundary forcing, then the particles' step."""
@@ -233,7 +232,6 @@ class ParticleFluidModel(FluidModel):
             free_fixed=free_fixed,
             held=hold,
             rc=rc,
-            comm=comm,
         )
 
 

@@ -100,23 +100,15 @@ def periodic_rows(planes, g, mode, j0, j1):  # pragma: no cover - compiled
     for r in prange(planes.shape[0]):
         rows = planes[r]
         for i in range(j0, j1):
-            if mode == FILL:
-                for j in range(g):
-                    rows[i, j] = rows[i, j + n]
-                    rows[i, g + n + j] = rows[i, g + j]
-            elif mode == ZERO:
-                for j in range(g):
-                    rows[i, j] = 0.0
-                    rows[i, g + n + j] = 0.0
-            else:
+            if mode == ACCUMULATE or mode == ACCUMULATE_FILL:
                 for j in range(g):
                     rows[i, n + j] += rows[i, j]
                     rows[i, g + j] += rows[i, g + n + j]
-                if mode == ACCUMULATE_FILL:
-                    for j in range(g):
-                        rows[i, j] = rows[i, j + n]
-                        rows[i, g + n + j] = rows[i, g + j]
-                else:
-                    for j in range(g):
-                        rows[i, j] = 0.0
-                        rows[i, g + n + j] = 0.0
+            if mode == FILL or mode == ACCUMULATE_FILL:
+                for j in range(g):
+                    rows[i, j] = rows[i, j + n]
+                    rows[i, g + n + j] = rows[i, g + j]
+            else:  # ZERO, ACCUMULATE
+                for j in range(g):
+                    rows[i, j] = 0.0
+                    rows[i, g + n + j] = 0.0

@@ -46,6 +46,7 @@ from saltation_cli.kernels.neighbours import build_neighbour_list
 from saltation_cli.parallel.particle_exchange import (
     ParticleExchange,
     concatenate,
+    contact_reach,
     partners_to_ids,
     partners_to_indices,
     take,
@@ -67,9 +68,8 @@ class DistributedDEM:
     # -- the set a rank works on --------------------------------------------------------
     def _reach(self, owned: ParticleState) -> np.ndarray:
         rmax = self.comm.allreduce(float(owned.radius.max()) if len(owned) else 0.0, op=_max())
-        skin = self._skin()
-        lub = self.dem.lub_eps_out * rmax if self.dem.lub_mu > 0.0 else 0.0
-        return owned.radius + rmax + skin + lub
+        lub = self.dem.lub_eps_out if self.dem.lub_mu > 0.0 else 0.0
+        return contact_reach(owned.radius, rmax, self._skin(), lub)
 
     def _skin(self) -> float:
         if self.dem.skin is not None:

@@ -40,6 +40,7 @@ from saltation_cli.kernels.ibm.layout import place_markers, sorted_markers
 from saltation_cli.parallel.dem_mpi import DistributedDEM
 from saltation_cli.parallel.particle_exchange import (
     ParticleExchange,
+    marker_reach,
     partners_to_indices,
 )
 from saltation_cli.particles.coupling import checked_kernel, inner_fluid_integrals
@@ -136,6 +137,8 @@ class DistributedImmersedSpheres:
         self.sweeps_done = 0
         self._take_ghosts()
         self._bed = self._bed_markers(bool(skip_buried))
+        self._pattern_key = None  # the radii of the marker patterns (_patterns)
+        self._buffers = None  # the markers' arrays, kept from step to step
         self._lay_out_markers(None)
         self._impulse = np.zeros((len(self._markers), 3))
         self._inner_lin = np.zeros((len(owned), 3))
@@ -197,7 +200,7 @@ class DistributedImmersedSpheres:
         """The owned spheres and the ghost copies of those reaching the block (every image
         with its shift): ``self._entries``, the owned first (collective)."""
         own = self.particles
-        reach = own.radius + 3.0 * float(self.h.max())
+        reach = marker_reach(own.radius, float(self.h.max()))
         self._plan = self.exchange.ghost_plan(own, reach)
         got = self.exchange.send(self._plan, {n: getattr(own, n) for n in _GHOST})
         e = {n: np.concatenate([getattr(own, n), got[n]]) for n in _GHOST}
@@ -292,7 +295,7 @@ class DistributedImmersedSpheres:
         ``_pattern_*`` arrays, which are rebuilt when a radius is new."""
         radii, index = np.unique(radius, return_inverse=True)
         key = tuple(float(r) for r in radii)
-        if key != getattr(self, "_pattern_key", None):
+        if key != self._pattern_key:
             parts = [self._layout(r) for r in key]
             self._pattern_first = np.cumsum([0] + [len(p[1]) for p in parts]).astype(np.int64)
             self._pattern_offsets = np.ascontiguousarray(
@@ -306,7 +309,7 @@ class DistributedImmersedSpheres:
         """(positions, weights, offsets, owners, targets) with room for ``room`` markers,
         the bed's ``nf`` first (their positions, weights, offsets and targets, which do
         not change): kept from step to step, grown with a margin when short."""
-        buf = getattr(self, "_buffers", None)
+        buf = self._buffers
         if anew or buf is None or len(buf[1]) < room:
             size = room + room // 8 + 64
             buf = (np.empty((size, 3)), np.empty(size), np.empty((size, 3)),

@@ -323,22 +323,28 @@ def neighbour_ranks(decomposition: Decomposition, rank: int, periodic) -> list[i
     """The ranks whose blocks touch ``rank``'s (x and z offsets -1, 0, +1; across the box
     on a periodic axis), ``rank`` itself included, ascending and each once."""
     ix, iz = decomposition.coords(rank)
-    px, pz = decomposition.px, decomposition.pz
-    out = set()
-    for dx in (-1, 0, 1):
-        jx = ix + dx
-        if periodic[0]:
-            jx %= px
-        elif not 0 <= jx < px:
-            continue
-        for dz in (-1, 0, 1):
-            jz = iz + dz
-            if periodic[2]:
-                jz %= pz
-            elif not 0 <= jz < pz:
-                continue
-            out.add(jx * pz + jz)
-    return sorted(out)
+    xs = _around(ix, decomposition.px, periodic[0])
+    zs = _around(iz, decomposition.pz, periodic[2])
+    return sorted({jx * decomposition.pz + jz for jx in xs for jz in zs})
+
+
+def _around(i: int, count: int, periodic: bool) -> list[int]:
+    """Block i and its neighbours along an axis of ``count`` blocks."""
+    near = (i - 1, i, i + 1)
+    return [j % count for j in near] if periodic else [j for j in near if 0 <= j < count]
+
+
+def marker_reach(radius, h: float):
+    """How far [m] beyond its centre a sphere of ``radius`` must be seen by the ranks for
+    its markers' stencils (the immersed boundaries' ghost copies): r + 3 h."""
+    return radius + 3.0 * h
+
+
+def contact_reach(radius, r_max: float, skin: float, lubrication_range: float):
+    """How far [m] beyond its centre a sphere of ``radius`` must be seen for contacts (the
+    DEM's ghost copies): every partner a neighbour list can hold, r + r_max + skin, plus
+    the lubrication range (``lubrication_range`` r_max; 0 without lubrication)."""
+    return radius + r_max + skin + lubrication_range * r_max
 
 
 @dataclass

@@ -20,7 +20,14 @@ DX = 1.0 / N
 DT = 1e-3
 G = 3
 GRID = Domain(StaggeredGrid((N, N, N), (1.0, 1.0, 1.0), (PERIODIC,) * 6), ghosts=G)
-CENTRE = np.array([[0.5, 0.5, 0.5]])  # on an x-face, a y- and z-centre of the u grid
+CENTRE = np.array([[0.5, 0.5, 0.5]])
+#: walls at y = 0 and 1, periodic along x and z
+CHANNEL = Domain(
+    StaggeredGrid(
+        (N, N, N), (1.0, 1.0, 1.0), (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
+    ),
+    ghosts=G,
+)  # on an x-face, a y- and z-centre of the u grid
 
 
 def uniform_flow(u=(1.0, 0.0, 0.0), grid=GRID):
@@ -241,12 +248,7 @@ def test_fused_forcing_equals_the_component_kernels(kid):
     with given stencils; measure_last=False: the same forcing, one history entry fewer."""
     from saltation_cli.particles.ibm import MarkerStencils
 
-    grid = Domain(
-        StaggeredGrid(
-            (N, N, N), (1.0, 1.0, 1.0), (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
-        ),
-        ghosts=G,
-    )
+    grid = CHANNEL
     centres = np.array([[0.43, 0.5, 0.02], [0.8, 0.3, 0.6]])  # one across the z seam
     ms = MarkerSet.from_spheres(
         centres, [4 * DX, 3 * DX], DX, lengths=grid.lengths, periodic=grid.periodic
@@ -305,12 +307,7 @@ def test_halo_band_gives_the_same_forcing(measure_last):
     the same field, forces and slips, to the bit, as the halo over every row."""
     from saltation_cli.particles.ibm import MarkerStencils
 
-    grid = Domain(
-        StaggeredGrid(
-            (N, N, N), (1.0, 1.0, 1.0), (PERIODIC, PERIODIC, NO_SLIP, NO_SLIP, PERIODIC, PERIODIC)
-        ),
-        ghosts=G,
-    )
+    grid = CHANNEL
     # low in the box, across the x and z seams: the band is the lower rows
     centres = np.array([[0.02, 0.15, 0.97], [0.5, 0.2, 0.5]])
     ms = MarkerSet.from_spheres(
