@@ -120,20 +120,22 @@ def stopped(case_file, tmp_path_factory):
     """A 4-rank run stopped by SIGTERM to mpiexec in its DNS phase."""
     import sys
 
-    out = tmp_path_factory.mktemp("stopped") / "run"
     env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", PYTHONUNBUFFERED="1")
-    cmd = [MPIEXEC, "-n", "4", sys.executable, *SALTATE, "run", str(case_file), "-o", str(out)]
-    proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120.0
-    rows = out / "diagnostics.csv"
-    while time.monotonic() < deadline and proc.poll() is None:
-        # a few steps into the DNS (the LES takes 22): over a second of it left, so the
-        # signal lands before the run ends on a fast host too
-        if rows.exists() and len(rows.read_text().splitlines()) > 26:
+    for _ in range(3):  # a run that finished before the signal landed is run again
+        out = tmp_path_factory.mktemp("stopped") / "run"
+        cmd = [MPIEXEC, "-n", "4", sys.executable, *SALTATE, "run", str(case_file), "-o", str(out)]
+        proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120.0
+        rows = out / "diagnostics.csv"
+        while time.monotonic() < deadline and proc.poll() is None:
+            # a few steps into the DNS (the LES takes 22): over a second of it left
+            if rows.exists() and len(rows.read_text().splitlines()) > 26:
+                break
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+        if proc.returncode != 0:
             break
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signal.SIGTERM, err
     return out, err
 
