@@ -559,7 +559,7 @@ def test_fused_kernels_equal_the_numpy_twins(kid, axes, nx):
     inv_dt = 7.0
     force = np.empty((m, 3))
     chunk_max = np.zeros(-(-m // stencils.CHUNK))
-    transfer.interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max)
+    transfer.interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max, order)
     u = np.stack(
         [
             reference.interpolate_face_ref(vel[c], c, x, box.h, kid, periodic, box.lengths)
@@ -631,7 +631,7 @@ def test_fused_kernels_independent_of_thread_count(kid, axes):
                 np.testing.assert_array_equal(a, b)
             force = np.empty((m, 3))
             cm = np.zeros(-(-m // stencils.CHUNK))
-            transfer.interpolate_slip(vel, idx, wts, cnt, target, 3.0, force, cm)
+            transfer.interpolate_slip(vel, idx, wts, cnt, target, 3.0, force, cm, order)
             v, o, t = vel.copy(), np.zeros_like(vel), np.zeros((m, 3))
             transfer.spread_stencils(
                 force, w, 0.1, idx, wts, cnt, box.inv_h, v, o, True, t, order, start, nslab
@@ -658,7 +658,7 @@ def test_refresh_markers_equals_positions_targets_and_stencils(kid):
     first = 37
     pos = np.zeros((m, 3))
     target = np.zeros((m, 3))
-    idx, wts, cnt = np.zeros((m, 6, w), np.uint32), np.zeros((m, 6, w)), np.zeros((m, 6), np.int64)
+    idx, wts, cnt = np.zeros((m, 6, w), np.uint32), np.zeros((m, 6, w)), np.zeros((m, 6), np.uint8)
     stencils.refresh_markers(
         centres, vel_p, om_p, ms.owner, ms.offsets, first, box.inv_h, kid, periodic,
         box.lengths, np.array(box.shape, np.int64), G, pos, target, idx, wts, cnt,

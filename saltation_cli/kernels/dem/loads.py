@@ -160,7 +160,9 @@ def _sphere_loads(
     lub_compliance = cp.lub_compliance
     ri = radius[i]
     k = 0
-    hint = 0  # where the search for the next contact's old spring starts
+    # where the search for the next contact's old spring starts (np.int64: a literal 0
+    # made numba compile _contact a second time, for Literal[int](0))
+    hint = np.int64(0)
     npair = nbr_count[i]
     for p in range(npair + walls.shape[0]):
         pid, j, d0, d1, d2, sumsq, rj, delta = _partner(

@@ -141,7 +141,7 @@ def _slip_marker(flat, sc, sx, sy, nsz, idx, wts, cnt, target, inv_dt, force, p)
 
 @njit(cache=True, error_model="numpy")
 def _slip_run(vel, idx, wts, cnt, target, inv_dt, force, order, j0, j1):
-    """:func:`interpolate_slip` of the markers order[j0..j1-1] (None: j0..j1-1); returns
+    """:func:`interpolate_slip` of the markers order[j0..j1-1]; returns
     their max slip. One thread's share, a function of its own: inlined in the parallel
     loop it took seconds longer to compile."""
     flat = vel.reshape(-1)
@@ -151,7 +151,7 @@ def _slip_run(vel, idx, wts, cnt, target, inv_dt, force, order, j0, j1):
     nsz = vel.shape[3]
     smax = 0.0
     for j in range(j0, j1):
-        p = j if order is None else order[j]
+        p = order[j]
         ss = _slip_marker(flat, sc, sx, sy, nsz, idx, wts, cnt, target, inv_dt, force, p)
         if ss > smax or ss != ss:  # a nan stays
             smax = ss
@@ -159,14 +159,14 @@ def _slip_run(vel, idx, wts, cnt, target, inv_dt, force, order, j0, j1):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max, order=None):
+def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max, order):
     """All three components at every marker in one pass, and the direct-forcing update.
 
     ``U_c`` as :func:`.reference.interpolate_face` (the same sums in the same order), then the slip
     ``V - U`` and the marker force ``force[l, c] = (target[l, c] - U_c) * inv_dt``;
     ``chunk_max`` (ceil(M / CHUNK),) receives the max Euclidean slip of each chunk of
     markers (the caller takes the max: independent of the thread count). The markers are
-    visited in ``order`` (e.g. the cell order of :func:`.slabs.stencil_slabs`; None: 0..M-1):
+    visited in ``order`` (e.g. the cell order of :func:`.slabs.stencil_slabs`):
     markers sorted by cell make it several times faster (cache); the values do not depend
     on the order.
 
