@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from saltation_cli.grid import StaggeredGrid
+from saltation_cli.kernels.plane_sums import plane_sums
 
 SUMS = ("weight", "u", "v", "w", "uu", "vv", "ww", "uv", "nut_dudy")  # a checkpoint keeps them
 
@@ -57,27 +58,23 @@ class PlaneProfiles:
         ghost width). ``fluid_fraction``: (nx, ny, nz) weights 1 - solid fraction (None:
         1); ``nu_t``: the eddy viscosity with ghosts (None: no LES stress).
         """
-        g = grid.ghosts
-        inner = slice(g, -g)
-        low = slice(g - 1, -g - 1)  # the low face of each interior cell
-        u = 0.5 * (vel[0, inner, inner, inner] + vel[0, low, inner, inner])
-        v = 0.5 * (vel[1, inner, inner, inner] + vel[1, inner, low, inner])
-        w = 0.5 * (vel[2, inner, inner, inner] + vel[2, inner, inner, low])
-        wt = np.ones_like(u) if fluid_fraction is None else np.asarray(fluid_fraction)
-        # this sample's plane sums over the block, in the order of SUMS
-        plane = np.zeros((len(SUMS), self.ny))
-        plane[0] = wt.sum(axis=(0, 2))
-        for row, q in enumerate((u, v, w, u * u, v * v, w * w, u * v), start=1):
-            plane[row] = (wt * q).sum(axis=(0, 2))
-        if nu_t is not None:
-            dudy = np.gradient(u, grid.spacing[1], axis=1)
-            plane[8] = (wt * (nu_t[inner, inner, inner] * dudy)).sum(axis=(0, 2))
+        g = int(grid.ghosts)
+        nx, ny, nz = (n - 2 * g for n in vel.shape[1:])
+        # this sample's plane sums over the block, in the order of SUMS (one numba pass)
+        plane = np.empty((len(SUMS), ny))
+        dummy = np.zeros((1, 1, 1))
+        weight = dummy if fluid_fraction is None else np.ascontiguousarray(fluid_fraction)
+        eddy = dummy if nu_t is None else nu_t
+        plane_sums(
+            vel, g, weight, fluid_fraction is not None, eddy, nu_t is not None,
+            1.0 / float(grid.spacing[1]), plane,
+        )  # fmt: skip
         if getattr(grid, "comm", None) is not None:  # a rank's block: the whole planes
             plane = grid.sum_arrays_over_ranks(plane)
             nx, _, nz = grid.grid.cells
             self.plane_cells = nx * nz
         else:
-            self.plane_cells = u.shape[0] * u.shape[2]
+            self.plane_cells = nx * nz
         for row, name in enumerate(SUMS):
             if name != "nut_dudy" or nu_t is not None:
                 self.sums[name] += plane[row]

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
+import pytest
 
+from saltation_cli.domain import Domain
 from saltation_cli.grid import StaggeredGrid
-from saltation_cli.stats.profiles import PlaneProfiles
+from saltation_cli.kernels.plane_sums import NSUMS, plane_sums, plane_sums_ref
+from saltation_cli.stats.profiles import SUMS, PlaneProfiles
 
 NAMES = ["periodic", "periodic", "no_slip", "free_slip", "periodic", "periodic"]
 
@@ -56,3 +60,59 @@ def test_moments_and_stresses_of_known_fields():
     np.testing.assert_allclose(m["viscous_stress"], nu * a, rtol=1e-12)
     np.testing.assert_allclose(m["total_stress"], -0.02 + nu * a, rtol=1e-9)
     assert prof.samples == 2 and np.all(m["les_stress"] == 0.0)
+
+
+@pytest.mark.parametrize("ghosts", [1, 2])
+@pytest.mark.parametrize("weighted", [False, True])
+@pytest.mark.parametrize("les", [False, True])
+def test_plane_sums_kernel_equals_its_numpy_twin(ghosts, weighted, les):
+    """The one-pass kernel's nine sums equal the whole-array formulation to rounding (the
+    du/dy row with numpy.gradient's one-sided end rows included), and are the same to the
+    bit on one thread and on two."""
+    grid = channel(cells=(7, 9, 5))
+    dom = Domain(grid, ghosts=ghosts)
+    rng = np.random.default_rng(ghosts + 2 * weighted + 4 * les)
+    vel = rng.standard_normal((3, *dom.shape)) + np.array([1.0, 0.0, 0.2])[:, None, None, None]
+    weight = rng.uniform(0.0, 1.0, grid.cells) if weighted else None
+    nu_t = rng.uniform(0.0, 2.0, dom.shape) if les else None
+    dy = grid.spacing[1]
+    want = plane_sums_ref(vel, ghosts, weight, nu_t, dy)
+    dummy = np.zeros((1, 1, 1))
+    threads = numba.get_num_threads()
+    got = []
+    try:
+        for n in (1, 2):
+            numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+            out = np.full((NSUMS, grid.cells[1]), np.nan)
+            plane_sums(
+                vel, ghosts, dummy if weight is None else weight, weighted,
+                dummy if nu_t is None else nu_t, les, 1.0 / dy, out,
+            )  # fmt: skip
+            got.append(out)
+    finally:
+        numba.set_num_threads(threads)
+    np.testing.assert_array_equal(got[0], got[1])
+    scale = np.abs(want).max(axis=1, keepdims=True) + 1e-300
+    assert np.all(np.abs(got[0] - want) <= 1e-13 * scale * 7 * 5)  # 35 terms a sum
+    if not les:
+        assert np.all(got[0][8] == 0.0)
+    if not weighted:
+        assert np.all(got[0][0] == 7 * 5)
+
+
+def test_a_sample_adds_the_kernel_sums_of_the_domain():
+    """PlaneProfiles.sample on a two-ghost domain adds the twin's sums (ghost width and
+    the LES row taken from the domain and nu_t)."""
+    grid = channel(cells=(6, 8, 4))
+    dom = Domain(grid, ghosts=2)
+    rng = np.random.default_rng(5)
+    vel = rng.standard_normal((3, *dom.shape))
+    nu_t = rng.uniform(0.0, 1.0, dom.shape)
+    fluid = rng.uniform(0.0, 1.0, grid.cells)
+    prof = PlaneProfiles(grid.cells[1])
+    prof.sample(dom, vel, fluid, nu_t)
+    prof.sample(dom, vel, fluid, nu_t)
+    want = 2.0 * plane_sums_ref(vel, 2, fluid, nu_t, grid.spacing[1])
+    for row, name in enumerate(SUMS):
+        np.testing.assert_allclose(prof.sums[name], want[row], rtol=1e-13, atol=1e-13)
+    assert prof.samples == 2 and prof.plane_cells == 6 * 4
