@@ -61,6 +61,10 @@ from saltation_cli.particles.ibm import (
 from saltation_cli.particles.markers import buried_mask
 from saltation_cli.state import ParticleState
 
+#: :meth:`ImmersedSpheres.refresh` lays the mobile markers out anew once more than this
+#: share of the mobile spheres is a diameter away from where they were laid out
+RELAYOUT_SHARE = 1.0 / 16.0
+
 
 def inner_fluid_integrals(vel, ghosts, spheres, centres, radii, h, lengths, periodic):
     """(sum alpha u dV, sum alpha r x u dV) over each sphere ``spheres[q]``, (len, 3) each:
@@ -146,41 +150,17 @@ class ImmersedSpheres:
         span = float(particles.diameter.max(initial=0.0)) / h + 4.0
         if np.any(self.periodic & (np.asarray(grid.cells) < span)):
             raise ValueError("a periodic axis is shorter than a sphere plus 4 cells")
-        wall_y = 0.0 if grid.faces[2] == NO_SLIP else None  # a no-slip bed at y = 0
-        pos, rad = particles.position, particles.radius
-        sets = []
-        for idx, skip in ((self.fixed_idx, skip_buried), (self.mobile_idx, False)):
-            ms = MarkerSet.from_spheres(
-                pos[idx],
-                rad[idx],
-                float(h[0]),
-                retraction=retraction,
-                count=markers_per_sphere,
-                lengths=self.lengths,
-                periodic=self.periodic,
-            )
-            if skip and len(idx):
-                buried = buried_mask(
-                    pos[idx],
-                    rad[idx],
-                    pos[idx][ms.owner] + ms.offsets,
-                    ms.owner,
-                    wall_y,
-                    tuple(bool(p) for p in self.periodic),
-                    self.lengths,
-                )
-                ms = ms.select(~buried)
-            ms.owner = idx[ms.owner].astype(np.int64)
-            # sorted by cell (x, then y, then z) for the cache of the forcing kernels; the
-            # mobile markers keep this order as they move (their spheres move little)
-            cell = np.floor(ms.positions / h).astype(np.int64)
-            ms = ms.select(np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0])))
-            sets.append(ms)
+        self._wall_y = 0.0 if grid.faces[2] == NO_SLIP else None  # a no-slip bed at y = 0
+        self._marker_options = {"retraction": retraction, "count": markers_per_sphere}
+        sets = [
+            self._marker_set(self.fixed_idx, skip_buried),
+            self._marker_set(self.mobile_idx, False),
+        ]
         self.n_fixed_markers = len(sets[0])
         self.markers = MarkerSet.concatenate(sets)
         # the positions the markers were laid out and sorted at (a checkpoint keeps them,
         # so that a coupling rebuilt from it has the same marker order)
-        self.layout = pos.copy()
+        self.layout = particles.position.copy()
         self._target = np.zeros((len(self.markers), 3))
         self._impulse = np.zeros((len(self.markers), 3))
         n_mob = len(self.mobile_idx)
@@ -193,12 +173,78 @@ class ImmersedSpheres:
         self.refresh()
 
     # -- marker bookkeeping --------------------------------------------------------------
+    def _marker_set(self, idx: np.ndarray, skip: bool) -> MarkerSet:
+        """The markers of the spheres ``idx`` at their current positions (the buried ones
+        dropped when ``skip``), sorted by cell (x, then y, then z) for the cache of the
+        forcing kernels."""
+        pos, rad = self.particles.position, self.particles.radius
+        ms = MarkerSet.from_spheres(
+            pos[idx],
+            rad[idx],
+            float(self.h[0]),
+            lengths=self.lengths,
+            periodic=self.periodic,
+            **self._marker_options,
+        )
+        if skip and len(idx):
+            buried = buried_mask(
+                pos[idx],
+                rad[idx],
+                pos[idx][ms.owner] + ms.offsets,
+                ms.owner,
+                self._wall_y,
+                tuple(bool(p) for p in self.periodic),
+                self.lengths,
+            )
+            ms = ms.select(~buried)
+        ms.owner = idx[ms.owner].astype(np.int64)
+        cell = np.floor(ms.positions / self.h).astype(np.int64)
+        return ms.select(np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0])))
+
+    def displaced_share(self) -> float:
+        """The share of the mobile spheres more than a diameter (the nearest periodic image)
+        from where their markers were laid out (``layout``)."""
+        mob = self.mobile_idx
+        if not len(mob):
+            return 0.0
+        d = self.particles.position[mob] - self.layout[mob]
+        d -= np.where(self.periodic, self.lengths * np.round(d / self.lengths), 0.0)
+        far = np.einsum("ij,ij->i", d, d) > self.particles.diameter[mob] ** 2
+        return float(far.mean())
+
+    def relayout(self) -> None:
+        """Lay the mobile spheres' markers out anew at their current positions, sorted by
+        cell, as a coupling built here would (:func:`~saltation_cli.model.couple` from a
+        checkpoint's ``layout``): the markers are stored in the order the forcing visits
+        them again. The fixed spheres' markers and their stencils stay as they are."""
+        nf = self.n_fixed_markers
+        fixed = self.markers.select(np.arange(nf))
+        self.markers = MarkerSet.concatenate([fixed, self._marker_set(self.mobile_idx, False)])
+        self.layout = self.particles.position.copy()
+        st = self._stencils
+        self._stencils = MarkerStencils(
+            self.grid, self.markers.positions, self.kernel_id, halo=st.halo, known=st, first=nf
+        )
+        self._refresh_markers()
+
     def refresh(self) -> None:
         """Move the mobile spheres' markers to the spheres' current positions: positions,
-        rigid-body velocities and stencils."""
-        nf = self.n_fixed_markers
-        if nf == len(self.markers):
+        rigid-body velocities and stencils; first laid out anew (:meth:`relayout`) once
+        more than ``RELAYOUT_SHARE`` of the mobile spheres have moved a diameter from
+        where they were laid out. The storage order then follows the order the forcing
+        visits the markers in (by cell) again: far from it, the markers' rows are read out
+        of sequence and the forcing was up to twice as slow. The rule depends only on the
+        positions and the layout, which a checkpoint keeps, so a restart lays them out
+        alike."""
+        if self.n_fixed_markers == len(self.markers):
             return
+        if self.displaced_share() > RELAYOUT_SHARE:
+            self.relayout()
+        else:
+            self._refresh_markers()
+
+    def _refresh_markers(self) -> None:
+        nf = self.n_fixed_markers
         ms = self.markers
         p = self.particles
         st = self._stencils

@@ -142,11 +142,9 @@ def test_fixed_bed_force_balance_in_steady_laminar_flow(scheme):
     assert abs(body - drag - wall) / body < 0.01
 
 
-def test_marker_bookkeeping_keeps_the_stencils_of_moved_markers():
-    """Markers sorted by cell per group (fixed first); after the spheres move, positions,
-    targets and stencils equal a fresh build; the forcing skips the last measurement."""
-    from saltation_cli.particles.ibm import MarkerSet, MarkerStencils, _wrap
-
+def _one_fixed_two_mobile():
+    """A periodic open channel with one fixed and two mobile spheres of D = 3 mm, and their
+    DEM: (domain, positions, particles, dem)."""
     grid = Domain(
         StaggeredGrid(
             (24, 16, 20),
@@ -161,6 +159,15 @@ def test_marker_bookkeeping_keeps_the_stencils_of_moved_markers():
     )
     mat = Material(density=2650.0, diameter=0.003)
     dem = DEM((0.012, 0.008, 0.010), grid.faces, mat, impact_speed=0.1)
+    return grid, pos, particles, dem
+
+
+def test_marker_bookkeeping_keeps_the_stencils_of_moved_markers():
+    """Markers sorted by cell per group (fixed first); after the spheres move, positions,
+    targets and stencils equal a fresh build; the forcing skips the last measurement."""
+    from saltation_cli.particles.ibm import MarkerSet, MarkerStencils, _wrap
+
+    grid, _, particles, dem = _one_fixed_two_mobile()
     co = ImmersedSpheres(grid, particles, dem, rho_f=RHO_F)
     ms, nf = co.markers, co.n_fixed_markers
     assert np.all(ms.owner[:nf] == 0) and np.all(ms.owner[nf:] > 0)
@@ -186,3 +193,48 @@ def test_marker_bookkeeping_keeps_the_stencils_of_moved_markers():
     vel[0] = 0.1
     co.force(vel, 1e-4)
     assert co.sweeps_done == co.sweeps and co.max_slip > 0.0
+
+
+def test_mobile_markers_are_laid_out_anew_once_their_spheres_moved_a_diameter():
+    """Below RELAYOUT_SHARE of the mobile spheres a diameter from their layout, the markers
+    keep their order; past it they are laid out anew at the current positions, sorted by
+    cell: the same markers, targets, stencils and forcing, to the bit, as a coupling built
+    there (a restart from the checkpoint's layout builds it so)."""
+    import copy
+
+    from saltation_cli.particles.coupling import RELAYOUT_SHARE
+
+    grid, pos, particles, dem = _one_fixed_two_mobile()
+    co = ImmersedSpheres(grid, particles, dem, rho_f=RHO_F)
+    first = co.markers
+    assert 0.5 > RELAYOUT_SHARE  # one of the two mobile spheres is enough
+    particles.position[1, 0] += 0.4 * 0.003  # under a diameter: the order is kept
+    co.refresh()
+    assert co.markers is first and np.array_equal(co.layout, pos)
+    assert co.displaced_share() == 0.0
+    # 1.5 diameters along x, across the periodic seam (the nearest image is what counts)
+    particles.position[2, 0] = (particles.position[2, 0] - 1.5 * 0.003) % 0.012
+    particles.velocity[1:] = [[0.1, -0.2, 0.05], [0.3, 0.0, -0.1]]
+    particles.omega[1:] = [[5.0, 1.0, -2.0], [0.0, 3.0, 1.0]]
+    assert co.displaced_share() == 0.5
+    co.refresh()
+    assert co.markers is not first and np.array_equal(co.layout, particles.position)
+    assert co.displaced_share() == 0.0
+    ms, nf = co.markers, co.n_fixed_markers
+    cell = np.floor(ms.positions[nf:] / grid.spacing).astype(np.int64)
+    key = (cell[:, 0] * 100 + cell[:, 1]) * 100 + cell[:, 2]
+    assert np.all(np.diff(key) >= 0)  # stored in cell order again
+    fresh = ImmersedSpheres(
+        grid, copy.deepcopy(particles), copy.deepcopy(dem), rho_f=RHO_F
+    )  # fmt: skip
+    for name in ("positions", "weights", "owner", "offsets"):
+        np.testing.assert_array_equal(getattr(ms, name), getattr(fresh.markers, name))
+    np.testing.assert_array_equal(co._target, fresh._target)
+    for name in ("idx", "wts", "cnt", "order", "start"):
+        np.testing.assert_array_equal(getattr(co._stencils, name), getattr(fresh._stencils, name))
+    vel = grid.new_velocity()
+    vel[0] = 0.1
+    vel_fresh = vel.copy()
+    co.force(vel, 1e-4)
+    fresh.force(vel_fresh, 1e-4)
+    np.testing.assert_array_equal(vel, vel_fresh)
