@@ -216,15 +216,12 @@ class ImmersedSpheres:
         """Lay the mobile spheres' markers out anew at their current positions, sorted by
         cell, as a coupling built here would (:func:`~saltation_cli.model.couple` from a
         checkpoint's ``layout``): the markers are stored in the order the forcing visits
-        them again. The fixed spheres' markers and their stencils stay as they are."""
-        nf = self.n_fixed_markers
-        fixed = self.markers.select(np.arange(nf))
+        them again. The fixed spheres' markers and their stencils stay as they are; the
+        mobile ones' rows of the stencil arrays are rewritten by the refresh."""
+        fixed = self.markers.select(np.arange(self.n_fixed_markers))
         self.markers = MarkerSet.concatenate([fixed, self._marker_set(self.mobile_idx, False)])
         self.layout = self.particles.position.copy()
-        st = self._stencils
-        self._stencils = MarkerStencils(
-            self.grid, self.markers.positions, self.kernel_id, halo=st.halo, known=st, first=nf
-        )
+        # the same number of mobile markers: their stencil rows are all rewritten here
         self._refresh_markers()
 
     def refresh(self) -> None:

@@ -72,9 +72,7 @@ class PlaneProfiles:
         if getattr(grid, "comm", None) is not None:  # a rank's block: the whole planes
             plane = grid.sum_arrays_over_ranks(plane)
             nx, _, nz = grid.grid.cells
-            self.plane_cells = nx * nz
-        else:
-            self.plane_cells = nx * nz
+        self.plane_cells = nx * nz
         for row, name in enumerate(SUMS):
             if name != "nut_dudy" or nu_t is not None:
                 self.sums[name] += plane[row]
