@@ -117,6 +117,8 @@ class Pipeline:
         self.compile_status = compile_status
         self.compile_time = CompileRecorder(self._compiling)
         self._label = ""
+        self._phase_wall0 = time.perf_counter()  # the running phase's (see ``_phase``)
+        self._phase_start = ""
         self._compile_mark = self.compile_time.mark()
 
     # -- the loop ---------------------------------------------------------------------
@@ -136,8 +138,14 @@ class Pipeline:
     def _phase(self, i: int, phase, within: dict | None) -> None:
         kind = phase.kind
         label = phase.name or f"{i}:{kind}"
-        wall0 = time.perf_counter()
+        # A continued phase counts the wall time and keeps the start of its earlier
+        # segments (the checkpoint's position carries them, see ``checkpoint``).
+        earlier = within.get("wall_seconds", 0.0) if within else 0.0
+        wall0 = self._phase_wall0 = time.perf_counter() - earlier
         started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        if within and "start" in within:
+            started = within["start"]
+        self._phase_start = started
         self.run_dir.log(f"phase {label}: {'continued' if within else 'started'}")
         self._label, self._compile_mark = label, self.compile_time.mark()
         entry = {"index": i, "kind": kind, "name": phase.name, "start": started}
@@ -204,7 +212,14 @@ class Pipeline:
 
     # -- checkpoints --------------------------------------------------------------------
     def checkpoint(self, i: int, *, done: bool, within: dict | None = None) -> Path:
-        """Write a checkpoint of phase ``i`` (done, or at ``within`` in it); prune old ones."""
+        """Write a checkpoint of phase ``i`` (done, or at ``within`` in it); prune old ones.
+
+        A position in a phase also records the phase's start and the wall seconds it has
+        run so far, so that a continued phase's manifest entry covers all its segments.
+        """
+        if within is not None:
+            wall = time.perf_counter() - self._phase_wall0
+            within = within | {"start": self._phase_start, "wall_seconds": wall}
         groups, meta = checkpoint_content(self, i, done, within)
         step = self.model.state.clock.step if self.model is not None else 0
         folder = self.run_dir.path / "checkpoints"

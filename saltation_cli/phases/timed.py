@@ -136,8 +136,7 @@ def run_timed(engine: Pipeline, i: int, phase, label: str, within: dict | None) 
         "steps": result.steps,
         "start_time": t0,
         "end_time": result.end_time,
-        "wall_seconds": result.wall_seconds,
-    }
+    }  # the wall seconds: the pipeline's, which cover every segment of a continued phase
     for w in writers:
         if isinstance(w, StatisticsWriter):
             entry |= w.finish(engine.run_dir, i)

@@ -233,6 +233,16 @@ def test_a_run_stopped_in_any_phase_continues_bit_for_bit(
         assert (partners[mobile] >= 0).sum() > 0
     arrays, _, _ = continued(run.path)
     assert_same_run(ref_arrays, ref_path, arrays, run.path)
+    # the continued phase's entry covers both segments: its first start, the wall seconds
+    # of the stopped segment (kept in the checkpoint) plus those of the continuation
+    entry = next(
+        p for p in json.loads((run.path / "manifest.json").read_text())["phases"]
+        if p["index"] == meta["phase"]
+    )  # fmt: skip
+    before = meta["within"]
+    assert before["wall_seconds"] > 0.0
+    assert entry["start"] == before["start"]
+    assert entry["wall_seconds"] > before["wall_seconds"]
 
 
 def test_a_run_continued_from_a_phase_end_checkpoint(case_file, reference, tmp_path):
