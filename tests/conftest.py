@@ -2,12 +2,25 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
+import saltation_cli
+
 ROOT = Path(__file__).resolve().parent.parent
 CASES = ROOT / "cases"
+
+# The processes the tests start (mpiexec ranks, the check scripts of tests/parallel, the
+# console script) import the saltation_cli this process imports: the code under test,
+# and one numba cache. Without it a check script or `saltate` imports the installed copy
+# beside a checkout, whose kernels numba caches apart: on a fresh install the MPI tests
+# compiled every kernel again, some 85 s of the README's test command.
+_PACKAGE_ROOT = str(Path(saltation_cli.__file__).resolve().parent.parent)
+os.environ["PYTHONPATH"] = os.pathsep.join(
+    p for p in (_PACKAGE_ROOT, os.environ.get("PYTHONPATH")) if p
+)
 
 
 def pytest_collection_modifyitems(session, config, items):
