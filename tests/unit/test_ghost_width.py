@@ -25,9 +25,9 @@ CASES = {
     "open channel, AB2, Smagorinsky": (OPEN_CHANNEL, "ab2", "smagorinsky"),
     "periodic box, AB2, DNS": (PERIODIC_BOX, "ab2", None),
 }
-#: In the default run: the kernels of runs with spheres (AB2, the WALE spin-up) and the
-#: three-layer check; the other two compile kernel families of their own for the
-#: widths they add (``pytest -m slow``).
+#: In the default run: the kernels of runs with spheres (AB2, the WALE spin-up) on one
+#: and two layers; the other two compile kernel families of their own for the widths
+#: they add (``pytest -m slow``), as does the three-layer check.
 SLOW_CASES = {"open channel, RK3, DNS", "open channel, AB2, Smagorinsky"}
 CELLS = (12, 8, 10)
 
@@ -59,20 +59,34 @@ def _run(faces, scheme, closure, ghosts: int, steps: int = 4):
     return dom.interior_of(state.vel).copy(), dom.interior_of(state.p).copy(), rows
 
 
-@pytest.mark.parametrize(
-    "case", [pytest.param(c, marks=pytest.mark.slow) if c in SLOW_CASES else c for c in CASES]
-)
-def test_ghost_widths_one_two_three_give_the_same_flow(case):
-    """With one ghost layer, two (a run with spheres) and, for the DNS cases, three (the
-    LES kernels on three layers would only add compilation time to the suite)."""
+def _assert_widths_agree(case: str, widths: tuple[int, ...]) -> None:
+    """The flow on each of ``widths`` ghost layers equals the flow on one, to the bit."""
     faces, scheme, closure = CASES[case]
     vel1, p1, rows1 = _run(faces, scheme, closure, ghosts=1)
     assert np.abs(vel1[1]).max() > 1e-3  # the flow moved (not a trivial agreement)
-    for g in (2, 3) if closure is None else (2,):
+    for g in widths:
         vel, p, rows = _run(faces, scheme, closure, ghosts=g)
         np.testing.assert_array_equal(vel, vel1, err_msg=f"velocity, ghosts {g}")
         np.testing.assert_array_equal(p, p1, err_msg=f"pressure, ghosts {g}")
         assert rows == rows1, f"diagnostics, ghosts {g}"
+
+
+@pytest.mark.parametrize(
+    "case", [pytest.param(c, marks=pytest.mark.slow) if c in SLOW_CASES else c for c in CASES]
+)
+def test_ghost_widths_one_and_two_give_the_same_flow(case):
+    """One ghost layer (single-phase runs) and two (runs with spheres): the widths the
+    solver runs on."""
+    _assert_widths_agree(case, (2,))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", [c for c, (_, _, closure) in CASES.items() if closure is None])
+def test_three_ghost_layers_give_the_same_flow(case):
+    """Three layers: runs with spheres and the 4-point (peskin4) kernel. Its own kernel
+    families take some 10 s of a fresh suite to compile, for a width that one and two
+    layers already show the kernels to be independent of: ``pytest -m slow``."""
+    _assert_widths_agree(case, (3,))
 
 
 def test_a_bare_grid_is_the_one_ghost_domain():

@@ -122,12 +122,16 @@ def test_fixed_bed_force_balance_in_steady_laminar_flow(scheme):
     coupling = ImmersedSpheres(grid, particles, None, rho_f=RHO_F, retraction=0.3)
     solver = solver.with_immersed(coupling)
     coupling.start(state.vel)
-    dt = 0.4 / (2 * nu * 3 / grid.spacing[0] ** 2)  # AB2 diffusion needs < 0.5
+    # 0.8 of AB2's explicit diffusion limit; RK3's (Wray) reaches 2.5 times as far on the
+    # negative real axis: twice the step, half the steps, the same test for steadiness
+    # over the same time span
+    factor = 2 if scheme == "rk3" else 1
+    dt = factor * 0.4 / (2 * nu * 3 / grid.spacing[0] ** 2)
     previous = 0.0
     for step in range(1, 20001):
         solver.step(state, dt)
         coupling.after_fluid_step(state.vel, dt)
-        if step % 100 == 0:
+        if step % (100 // factor) == 0:
             ub = bulk_velocity(grid, state.vel)
             if abs(ub - previous) < 1e-5 * abs(ub):
                 break
