@@ -257,9 +257,12 @@ def _coupled_run(ghosts: int, steps: int = 6):
     return dom.interior_of(state.vel).copy(), particles
 
 
+@pytest.mark.slow
 def test_a_particle_laden_flow_is_the_same_on_two_and_three_ghost_layers():
     """The IBM's stencils reach into the ghosts and the spreading is accumulated from
-    them: with more ghost layers nothing changes, to the last bit."""
+    them: with more ghost layers nothing changes, to the last bit. Under ``-m slow``
+    with the three-layer flow check: the default suite compiles no three-layer kernel
+    family otherwise (some 10 s of a fresh suite)."""
     vel2, p2 = _coupled_run(2)
     vel3, p3 = _coupled_run(3)
     assert np.abs(p2.hydro_force[0]).max() > 0.0  # the sphere felt the flow
