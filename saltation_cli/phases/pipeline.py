@@ -140,11 +140,9 @@ class Pipeline:
         label = phase.name or f"{i}:{kind}"
         # A continued phase counts the wall time and keeps the start of its earlier
         # segments (the checkpoint's position carries them, see ``checkpoint``).
-        earlier = within.get("wall_seconds", 0.0) if within else 0.0
-        wall0 = self._phase_wall0 = time.perf_counter() - earlier
-        started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-        if within and "start" in within:
-            started = within["start"]
+        before = within or {}
+        wall0 = self._phase_wall0 = time.perf_counter() - before.get("wall_seconds", 0.0)
+        started = before.get("start") or time.strftime("%Y-%m-%dT%H:%M:%S%z")
         self._phase_start = started
         self.run_dir.log(f"phase {label}: {'continued' if within else 'started'}")
         self._label, self._compile_mark = label, self.compile_time.mark()
