@@ -19,6 +19,8 @@ both). Kernels, their machine code and the cache files do not change.
 
 from __future__ import annotations
 
+import inspect
+
 from numba.core import targetconfig
 
 _ORIGINAL_EQ = targetconfig.TargetConfig.__eq__
@@ -50,20 +52,38 @@ def flags_hash(self) -> int:
     return value
 
 
+# The methods these reproduce, as numba 0.68 and the releases before it define them
+# (whitespace aside), and the option getter they rely on: another definition (a later
+# numba) is left alone.
+_EXPECTED = {
+    "__eq__": "def __eq__(self, other): if isinstance(other, TargetConfig): "
+    "return self.values() == other.values() else: return NotImplemented",
+    "__hash__": "def __hash__(self): return hash(tuple(sorted(self.values())))",
+    "values": 'def values(self): """Returns a dict of all the values """ '
+    "return {k: getattr(self, k) for k in self.options}",
+}
+_GETTER = "def getter(self): return self._values.get(name, option.default)"
+
+
+def _source(function) -> str:
+    """The source of ``function`` with its whitespace runs made single spaces ('' if none)."""
+    try:
+        return " ".join(inspect.getsource(function).split())
+    except (OSError, TypeError):
+        return ""
+
+
 def install() -> bool:
     """Put :func:`flags_equal` and :func:`flags_hash` on numba's ``TargetConfig`` when
-    it is the implementation they reproduce (its own methods, the set options in a
-    ``_values`` dict); return whether they are in place."""
+    its methods are the ones they reproduce (checked on their source); return whether
+    they are in place."""
     cls = targetconfig.TargetConfig
     if cls.__eq__ is flags_equal:
         return True
-    if "__eq__" not in vars(cls) or "__hash__" not in vars(cls):
-        return False
-    try:
-        keeps_values = isinstance(cls()._values, dict) and hasattr(cls, "options")
-    except Exception:  # another numba: leave it alone
-        return False
-    if not keeps_values:
+    for name, expected in _EXPECTED.items():
+        if _source(vars(cls).get(name)) != expected:
+            return False
+    if _GETTER not in _source(type(cls).__init__) or not isinstance(cls()._values, dict):
         return False
     cls.__eq__ = flags_equal
     cls.__hash__ = flags_hash

@@ -43,3 +43,17 @@ def test_equality_and_hash_are_numbas():
     other.error_model = "numpy" if unset.error_model == "python" else "python"
     assert unset == default and unset != other
     assert {unset: 1}[default] == 1
+
+
+def test_another_numba_definition_is_left_alone(monkeypatch):
+    from numba.core import targetconfig
+
+    cls = targetconfig.TargetConfig
+    monkeypatch.setattr(cls, "__eq__", compile_speed._ORIGINAL_EQ)
+    monkeypatch.setattr(cls, "__hash__", compile_speed._ORIGINAL_HASH)
+    changed = dict(compile_speed._EXPECTED, values="def values(self): return {}")
+    monkeypatch.setattr(compile_speed, "_EXPECTED", changed)
+    assert not compile_speed.install()
+    assert cls.__eq__ is compile_speed._ORIGINAL_EQ
+    monkeypatch.undo()
+    assert compile_speed.install() and cls.__eq__ is compile_speed.flags_equal
