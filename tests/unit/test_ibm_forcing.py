@@ -223,9 +223,11 @@ def _direct_forcing_by_components(vel, grid, ms, target, dt, sweeps, kid, force_
     total = np.zeros((len(ms), 3))
     history = []
     halo.fill_velocity(vel)
+    u_c = np.empty(len(ms))  # contiguous: the signature the other tests compile
     for s in range(sweeps + 1):
         for c in range(3):
-            interpolate_face(vel[c], c, pos, 1.0 / h, h, kid, per, lengths, u_l[:, c])
+            interpolate_face(vel[c], c, pos, 1.0 / h, h, kid, per, lengths, u_c)
+            u_l[:, c] = u_c
         slip = target - u_l
         history.append(np.sqrt((slip * slip).sum(axis=1)).max())
         if s == sweeps:

@@ -136,9 +136,10 @@ def spread_face_serial(
 ):
     """:func:`spread_face` in one thread, over the markers in their order."""
     no_order = np.empty(0, np.int64)
+    # np.int64: a literal 0 would compile a second signature
     _spread_run(
         values, weights, component, markers, inv_h, kernel_id, periodic, lengths, out,
-        no_order, 0, markers.shape[0],
+        no_order, np.int64(0), markers.shape[0],
     )  # fmt: skip
 
 
