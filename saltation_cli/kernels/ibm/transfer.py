@@ -110,7 +110,7 @@ def _roma3_stencil(sc, sx, sy, idx, wts, p):
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _interpolate_roma3(flat, sc, sx, sy, idx, wts, p):
     """(U_0, U_1, U_2) of a marker of :func:`_fast_roma3`, in 4-lane rows: the products of
     :func:`_interpolate_rows`, each z lane summed over the rows, then the lanes."""
@@ -121,29 +121,27 @@ def _interpolate_roma3(flat, sc, sx, sy, idx, wts, p):
     return u0, u1, u2
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _slip_marker(flat, sc, sx, sy, nsz, idx, wts, cnt, target, inv_dt, force, p):
-    """U_c of marker p (three components), ``force[p]`` and the Euclidean slip returned."""
-    if _fast_roma3(idx, cnt, p, nsz):
-        u0, u1, u2 = _interpolate_roma3(flat, sc, sx, sy, idx, wts, p)
-    else:
-        u0 = _interpolate_rows(flat, np.uint64(0), sx, sy, idx, wts, cnt, p, 0, 3, 5)
-        u1 = _interpolate_rows(flat, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5)
-        u2 = _interpolate_rows(flat, sc + sc, sx, sy, idx, wts, cnt, p, 1, 3, 4)
-    d0 = target[p, 0] - u0
-    d1 = target[p, 1] - u1
-    d2 = target[p, 2] - u2
-    force[p, 0] = d0 * inv_dt
-    force[p, 1] = d1 * inv_dt
-    force[p, 2] = d2 * inv_dt
-    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+@njit(cache=True, error_model="numpy")
+def _interpolate_general(flat, sc, sx, sy, idx, wts, cnt, p):
+    """(U_0, U_1, U_2) of any marker by :func:`_interpolate_rows` (rows (0, 3, 5),
+    (1, 2, 5), (1, 3, 4)): the few markers that are not :func:`_fast_roma3`'s. A call of
+    its own, not inlined: see :func:`_slip_run`."""
+    u0 = _interpolate_rows(flat, np.uint64(0), sx, sy, idx, wts, cnt, p, 0, 3, 5)
+    u1 = _interpolate_rows(flat, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5)
+    u2 = _interpolate_rows(flat, sc + sc, sx, sy, idx, wts, cnt, p, 1, 3, 4)
+    return u0, u1, u2
 
 
 @njit(cache=True, error_model="numpy")
 def _slip_run(vel, idx, wts, cnt, target, inv_dt, force, order, j0, j1):
     """:func:`interpolate_slip` of the markers order[j0..j1-1]; returns
     their max slip. One thread's share, a function of its own: inlined in the parallel
-    loop it took seconds longer to compile."""
+    loop it took seconds longer to compile.
+
+    The loop body is written out here, the fast path inlined and the general one a call
+    (:func:`_interpolate_general`): numba's inlining of a helper taking the arrays left
+    an atomic reference-count increment and decrement per marker, on arrays the threads
+    share (136.6 -> 75.7 ns a marker on one thread, the ``bench ibm`` bed)."""
     flat = vel.reshape(-1)
     sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
     sx = np.uint64(vel.shape[2] * vel.shape[3])
@@ -152,7 +150,17 @@ def _slip_run(vel, idx, wts, cnt, target, inv_dt, force, order, j0, j1):
     smax = 0.0
     for j in range(j0, j1):
         p = order[j]
-        ss = _slip_marker(flat, sc, sx, sy, nsz, idx, wts, cnt, target, inv_dt, force, p)
+        if _fast_roma3(idx, cnt, p, nsz):
+            u0, u1, u2 = _interpolate_roma3(flat, sc, sx, sy, idx, wts, p)
+        else:
+            u0, u1, u2 = _interpolate_general(flat, sc, sx, sy, idx, wts, cnt, p)
+        d0 = target[p, 0] - u0
+        d1 = target[p, 1] - u1
+        d2 = target[p, 2] - u2
+        force[p, 0] = d0 * inv_dt
+        force[p, 1] = d1 * inv_dt
+        force[p, 2] = d2 * inv_dt
+        ss = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         if ss > smax or ss != ss:  # a nan stays
             smax = ss
     return smax
@@ -210,19 +218,29 @@ def _spread_roma3(flat, sc, sx, sy, idx, wts, p, f0, f1, f2):
 
 
 @njit(cache=True, error_model="numpy")
+def _spread_general(flat, sc, sx, sy, idx, wts, cnt, p, v0, v1, v2):
+    """:func:`_spread_rows` of the three components (rows (0, 3, 5), (1, 2, 5), (1, 3, 4))
+    for any marker: the few that are not :func:`_fast_roma3`'s. A call of its own, not
+    inlined: see :func:`_slip_run`."""
+    _spread_rows(flat, np.uint64(0), sx, sy, idx, wts, cnt, p, 0, 3, 5, v0)
+    _spread_rows(flat, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5, v1)
+    _spread_rows(flat, sc + sc, sx, sy, idx, wts, cnt, p, 1, 3, 4, v2)
+
+
+@njit(cache=True, error_model="numpy")
 def _spread_stencil_run(
     force, weights, dt, idx, wts, cnt, inv_vol, vel, force_out, with_out, total, order, j0, j1
 ):
     """Spread the markers order[j0..j1-1] of all three components, one after the other;
     ``total`` += force (the markers' sums over the sweeps). Through the flat views with
-    unsigned offsets, unrolled for the markers of :func:`_fast_roma3`."""
+    unsigned offsets, unrolled for the markers of :func:`_fast_roma3`; the others through
+    a call (:func:`_spread_general`), which keeps reference counting out of the loop
+    (122.3 -> 82.1 ns a marker on one thread, the ``bench ibm`` bed; see :func:`_slip_run`)."""
     flat = vel.reshape(-1)
     flat_out = force_out.reshape(-1)
     sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
     sx = np.uint64(vel.shape[2] * vel.shape[3])
     sy = np.uint64(vel.shape[3])
-    zero = np.uint64(0)
-    sc2 = sc + sc
     nsz = vel.shape[3]
     for j in range(j0, j1):
         p = order[j]
@@ -244,13 +262,12 @@ def _spread_stencil_run(
                     f2 * wv * inv_vol,
                 )  # fmt: skip
         else:
-            _spread_rows(flat, zero, sx, sy, idx, wts, cnt, p, 0, 3, 5, v0)
-            _spread_rows(flat, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5, v1)
-            _spread_rows(flat, sc2, sx, sy, idx, wts, cnt, p, 1, 3, 4, v2)
+            _spread_general(flat, sc, sx, sy, idx, wts, cnt, p, v0, v1, v2)
             if with_out:
-                _spread_rows(flat_out, zero, sx, sy, idx, wts, cnt, p, 0, 3, 5, f0 * wv * inv_vol)
-                _spread_rows(flat_out, sc, sx, sy, idx, wts, cnt, p, 1, 2, 5, f1 * wv * inv_vol)
-                _spread_rows(flat_out, sc2, sx, sy, idx, wts, cnt, p, 1, 3, 4, f2 * wv * inv_vol)
+                _spread_general(
+                    flat_out, sc, sx, sy, idx, wts, cnt, p, f0 * wv * inv_vol, f1 * wv * inv_vol,
+                    f2 * wv * inv_vol,
+                )  # fmt: skip
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

@@ -1,0 +1,123 @@
+"""The IBM forcing's per-marker loops do no reference counting.
+
+numba increments and decrements an array's reference count (an atomic operation on a
+count the threads share) where a helper it inlines takes the array and LLVM cannot pair
+the two; in the per-marker loops of the forcing this cost 40 % of the interpolation's and
+a third of the spreading's time. The check reads the LLVM IR of each kernel, compiled
+afresh for the types the solver passes, and finds the basic blocks that lie on a cycle of
+its control-flow graph (the loops): no ``NRT_incref``/``NRT_decref`` call may be in one.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numba
+import pytest
+from numba import types
+
+from saltation_cli.kernels.ibm import transfer
+
+F8 = types.float64
+I8 = types.int64
+
+
+def _array(dtype, ndim):
+    return types.Array(dtype, ndim, "C")
+
+
+# the types ImmersedSpheres passes (stencils: idx uint32, cnt uint8; the flat velocity 4-D)
+SLIP_RUN = (
+    _array(F8, 4), _array(types.uint32, 3), _array(F8, 3), _array(types.uint8, 2),
+    _array(F8, 2), F8, _array(F8, 2), _array(I8, 1), I8, I8,
+)  # fmt: skip
+SPREAD_RUN = (
+    _array(F8, 2), _array(F8, 1), F8, _array(types.uint32, 3), _array(F8, 3),
+    _array(types.uint8, 2), F8, _array(F8, 4), _array(F8, 4), types.boolean, _array(F8, 2),
+    _array(I8, 1), I8, I8,
+)  # fmt: skip
+
+LABEL = re.compile(r"^([A-Za-z0-9_.$\-]+):")
+TARGET = re.compile(r"label %([A-Za-z0-9_.$\-]+)")
+REFCOUNT = re.compile(r"@NRT_(incref|decref)\b")
+
+
+def _function_ir(llvm: str, name: str) -> str:
+    """The body of the ``define`` whose symbol contains ``name``'s mangled form."""
+    mangled = f"{len(name)}{name}"
+    lines = llvm.splitlines()
+    for start, line in enumerate(lines):
+        if line.startswith("define") and mangled in line and "cpython" not in line:
+            end = next(i for i in range(start, len(lines)) if lines[i] == "}")
+            return "\n".join(lines[start + 1 : end])
+    raise LookupError(f"no definition of {name} in the module")
+
+
+def refcounts_in_loops(body: str) -> list[str]:
+    """The blocks on a cycle of the control-flow graph that call NRT_incref/decref."""
+    blocks: dict[str, list[str]] = {}
+    current = "entry"
+    blocks[current] = []
+    for line in body.splitlines():
+        m = LABEL.match(line)
+        if m:
+            current = m.group(1)
+            blocks[current] = []
+        else:
+            blocks[current].append(line)
+    succ = {
+        b: {t for line in lines if line.strip().startswith(("br ", "switch ")) or "label %" in line
+            for t in TARGET.findall(line)}
+        for b, lines in blocks.items()
+    }  # fmt: skip
+
+    def reaches(src: str, dst: str) -> bool:
+        seen, todo = set(), [src]
+        while todo:
+            b = todo.pop()
+            for t in succ.get(b, ()):
+                if t == dst:
+                    return True
+                if t not in seen:
+                    seen.add(t)
+                    todo.append(t)
+        return False
+
+    return [
+        b
+        for b, lines in blocks.items()
+        if any(REFCOUNT.search(line) for line in lines) and reaches(b, b)
+    ]
+
+
+def _fresh_ir(kernel, signature) -> str:
+    options = {k: v for k, v in kernel.targetoptions.items() if k not in ("cache", "nopython")}
+    fresh = numba.njit(**options)(kernel.py_func)
+    fresh.compile(signature)
+    return fresh.inspect_llvm(fresh.signatures[0])
+
+
+@pytest.mark.parametrize(
+    ("kernel", "signature"),
+    [(transfer._slip_run, SLIP_RUN), (transfer._spread_stencil_run, SPREAD_RUN)],
+    ids=["interpolation", "spreading"],
+)
+def test_forcing_loops_do_no_reference_counting(kernel, signature):
+    body = _function_ir(_fresh_ir(kernel, signature), kernel.py_func.__name__)
+    assert REFCOUNT.search(body), "the function takes its arguments' references"
+    assert refcounts_in_loops(body) == []
+
+
+def test_the_check_sees_a_refcount_in_a_loop():
+    body = """
+  call void @NRT_incref(ptr %a)
+  br label %loop
+loop:
+  call void @NRT_incref(ptr %b)
+  %c = icmp eq i64 %i, 0
+  br i1 %c, label %exit, label %loop
+exit:
+  call void @NRT_decref(ptr %a)
+  ret i32 0
+"""
+    assert refcounts_in_loops(body) == ["loop"]
