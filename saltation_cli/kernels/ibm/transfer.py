@@ -141,7 +141,7 @@ def _slip_run(vel, idx, wts, cnt, target, inv_dt, force, order, j0, j1):
     The loop body is written out here, the fast path inlined and the general one a call
     (:func:`_interpolate_general`): numba's inlining of a helper taking the arrays left
     an atomic reference-count increment and decrement per marker, on arrays the threads
-    share (136.6 -> 75.7 ns a marker on one thread, the ``bench ibm`` bed)."""
+    share (0.74x the time on one thread, 0.77x on two, the ``bench ibm`` bed)."""
     flat = vel.reshape(-1)
     sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
     sx = np.uint64(vel.shape[2] * vel.shape[3])
@@ -235,7 +235,7 @@ def _spread_stencil_run(
     ``total`` += force (the markers' sums over the sweeps). Through the flat views with
     unsigned offsets, unrolled for the markers of :func:`_fast_roma3`; the others through
     a call (:func:`_spread_general`), which keeps reference counting out of the loop
-    (122.3 -> 82.1 ns a marker on one thread, the ``bench ibm`` bed; see :func:`_slip_run`)."""
+    (0.95x the time on one thread, the ``bench ibm`` bed; see :func:`_slip_run`)."""
     flat = vel.reshape(-1)
     flat_out = force_out.reshape(-1)
     sc = np.uint64(vel.shape[1] * vel.shape[2] * vel.shape[3])
