@@ -1,9 +1,10 @@
-"""The IBM forcing's per-marker loops do no reference counting.
+"""The IBM forcing's per-marker loops and the DEM's per-partner loop do no reference counting.
 
 numba increments and decrements an array's reference count (an atomic operation on a
 count the threads share) where a helper it inlines takes the array and LLVM cannot pair
-the two; in the per-marker loops of the forcing this cost 40 % of the interpolation's and
-a third of the spreading's time. The check reads the LLVM IR of each kernel, compiled
+the two; in the per-marker loops of the forcing this cost 40 % of the interpolation's time
+(a quarter of it, alternated in one process) and in the DEM's pair loop 16 % of the
+contact loads' time. The check reads the LLVM IR of each kernel, compiled
 afresh for the types the solver passes, and finds the basic blocks that lie on a cycle of
 its control-flow graph (the loops): no ``NRT_incref``/``NRT_decref`` call may be in one.
 """
@@ -16,7 +17,11 @@ import numba
 import pytest
 from numba import types
 
+from saltation_cli.config.particles import Material
+from saltation_cli.kernels.dem import loads
+from saltation_cli.kernels.dem.parameters import ContactParameters
 from saltation_cli.kernels.ibm import transfer
+from saltation_cli.particles import contact_laws as cl
 
 F8 = types.float64
 I8 = types.int64
@@ -36,6 +41,20 @@ SPREAD_RUN = (
     _array(types.uint8, 2), F8, _array(F8, 4), _array(F8, 4), types.boolean, _array(F8, 2),
     _array(I8, 1), I8, I8,
 )  # fmt: skip
+
+
+def _sphere_loads_signature() -> tuple:
+    """The types contact_loads passes _sphere_loads (the contact parameters' named tuple
+    typed from a real one)."""
+    law = cl.CONTACT_LAWS["hertz"]
+    p = law.parameters(Material(density=2650.0, diameter=1e-3))
+    cp = ContactParameters.of(law.law_id, p, 0.1, 0.2, 0.4, 0.0, 0.001, 0.05, 0.0)
+    f2, f1, i2, i1 = _array(F8, 2), _array(F8, 1), _array(I8, 2), _array(I8, 1)
+    return (
+        I8, f2, f2, f2, f1, f1, _array(types.boolean, 1), i2, i1, i1, f2, f1, i2,
+        numba.typeof(cp), F8, F8, i2, _array(F8, 3), i2, _array(F8, 3), f2, f2,
+    )  # fmt: skip
+
 
 LABEL = re.compile(r"^([A-Za-z0-9_.$\-]+):")
 TARGET = re.compile(r"label %([A-Za-z0-9_.$\-]+)")
@@ -99,10 +118,14 @@ def _fresh_ir(kernel, signature) -> str:
 
 @pytest.mark.parametrize(
     ("kernel", "signature"),
-    [(transfer._slip_run, SLIP_RUN), (transfer._spread_stencil_run, SPREAD_RUN)],
-    ids=["interpolation", "spreading"],
+    [
+        (transfer._slip_run, SLIP_RUN),
+        (transfer._spread_stencil_run, SPREAD_RUN),
+        (loads._sphere_loads, _sphere_loads_signature()),
+    ],
+    ids=["interpolation", "spreading", "contact loads"],
 )
-def test_forcing_loops_do_no_reference_counting(kernel, signature):
+def test_hot_loops_do_no_reference_counting(kernel, signature):
     body = _function_ir(_fresh_ir(kernel, signature), kernel.py_func.__name__)
     assert REFCOUNT.search(body), "the function takes its arguments' references"
     assert refcounts_in_loops(body) == []

@@ -25,7 +25,6 @@ from numba import njit, prange
 from saltation_cli.kernels.contact import normal_load
 from saltation_cli.kernels.dem.parameters import EMPTY
 from saltation_cli.kernels.lubrication import lubrication_force
-from saltation_cli.kernels.neighbours import separation
 
 
 @njit(cache=True, inline="always")
@@ -106,34 +105,6 @@ def _contact(
     return (ft0 - fn * n0, ft1 - fn * n1, ft2 - fn * n2, tq[0], tq[1], tq[2], s0, s1, s2, slot)
 
 
-@njit(cache=True, inline="always")
-def _partner(i, p, npair, ri, pos, radius, nbr, origin, offset, lengths, walls):
-    """Partner p of sphere i (its ``npair`` neighbours first, then the walls as
-    pseudo-partners; ``ri`` its radius, read once by the caller: stores into the output
-    arrays would otherwise make the compiler reload it every partner):
-    (history id, sphere index or -1, separation d0, d1, d2, its squared length, partner
-    radius (0 for a wall), a wall's overlap).
-
-    A list entry is a sphere or a periodic image (``origin``, ``offset``: see
-    :mod:`saltation_cli.kernels.neighbours`); its history id and its velocity are its
-    origin's. A wall's separation is its unit normal (squared length 1), so that the normal
-    comes out exact. Nothing divides or takes a root here: the distance, the normal, the
-    effective mass and the lubrication radius are formed only for partners in or near
-    contact (most of a neighbour list is neither)."""
-    if p < npair:
-        j, d0, d1, d2 = separation(i, nbr[i, p], pos, origin, offset)
-        return j, j, d0, d1, d2, d0 * d0 + d1 * d1 + d2 * d2, radius[j], 0.0
-    w = p - npair
-    axis, side = walls[w, 0], walls[w, 1]
-    x = pos[i, axis]
-    gap = x if side == 0 else lengths[axis] - x
-    nn = -1.0 if side == 0 else 1.0
-    n0 = nn if axis == 0 else 0.0
-    n1 = nn if axis == 1 else 0.0
-    n2 = nn if axis == 2 else 0.0
-    return -2 - w, -1, n0, n1, n2, 1.0, 0.0, ri - gap
-
-
 @njit(cache=True)
 def _sphere_loads(
     i, pos, vel, omega, radius, mass, fixed, nbr, nbr_count, origin, offset, lengths, walls,
@@ -164,10 +135,44 @@ def _sphere_loads(
     # made numba compile _contact a second time, for Literal[int](0))
     hint = np.int64(0)
     npair = nbr_count[i]
+    nsph = pos.shape[0]
     for p in range(npair + walls.shape[0]):
-        pid, j, d0, d1, d2, sumsq, rj, delta = _partner(
-            i, p, npair, ri, pos, radius, nbr, origin, offset, lengths, walls
-        )
+        # partner p: the npair listed neighbours first, then the walls as pseudo-partners
+        # -> (history id, sphere index or -1, separation d, its squared length, partner
+        # radius (0 for a wall), a wall's overlap). A listed entry is a sphere or a
+        # periodic image (origin, offset: kernels.neighbours.separation, written out
+        # here: a helper inlined with the arrays left reference counting at every
+        # partner, tests/unit/test_kernel_refcounts.py); its history id and velocity are
+        # its origin's. A wall's separation is its unit normal (squared length 1), so the
+        # normal comes out exact. Nothing divides or takes a root here: the distance, the
+        # normal, the effective mass and the lubrication radius are formed only for
+        # partners in or near contact (most of a list is neither). ri is read once:
+        # stores into the outputs would make the compiler reload it every partner.
+        if p < npair:
+            e = nbr[i, p]
+            if e < nsph:
+                j = e
+                d0, d1, d2 = pos[e, 0] - pos[i, 0], pos[e, 1] - pos[i, 1], pos[e, 2] - pos[i, 2]
+            else:
+                m = e - nsph
+                j = origin[m]
+                d0 = (pos[j, 0] - pos[i, 0]) + offset[m, 0]
+                d1 = (pos[j, 1] - pos[i, 1]) + offset[m, 1]
+                d2 = (pos[j, 2] - pos[i, 2]) + offset[m, 2]
+            pid = j
+            sumsq = d0 * d0 + d1 * d1 + d2 * d2
+            rj = radius[j]
+            delta = 0.0
+        else:
+            w = p - npair
+            axis, side = walls[w, 0], walls[w, 1]
+            x = pos[i, axis]
+            gap = x if side == 0 else lengths[axis] - x
+            nn = -1.0 if side == 0 else 1.0
+            d0 = nn if axis == 0 else 0.0
+            d1 = nn if axis == 1 else 0.0
+            d2 = nn if axis == 2 else 0.0
+            pid, j, sumsq, rj, delta = -2 - w, -1, 1.0, 0.0, ri - gap
         dist = 1.0
         if j >= 0:
             if sumsq > far * (ri + rj) * (ri + rj):
