@@ -33,7 +33,7 @@ def main(test_id: str) -> int:
     import pytest
     from numba.core.dispatcher import Dispatcher
 
-    from tests.unit.test_kernel_refcounts import _function_ir, refcounts_in_loops
+    from tests.unit.test_kernel_refcounts import function_ir, refcounts_in_loops
 
     os.chdir(ROOT)
     if pytest.main(["-q", "-p", "no:cacheprovider", test_id]) != 0:
@@ -51,7 +51,7 @@ def main(test_id: str) -> int:
                     warnings.simplefilter("ignore")
                     llvm = value.inspect_llvm(sig)
                 try:
-                    body = _function_ir(llvm, value.py_func.__name__)
+                    body = function_ir(llvm, value.py_func.__name__)
                 except (LookupError, StopIteration):
                     continue
                 blocks = refcounts_in_loops(body)

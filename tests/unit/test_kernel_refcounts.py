@@ -2,11 +2,11 @@
 
 numba increments and decrements an array's reference count (an atomic operation on a
 count the threads share) where a helper it inlines takes the array and LLVM cannot pair
-the two; in the per-marker loops of the forcing this cost 40 % of the interpolation's time
-(a quarter of it, alternated in one process) and in the DEM's pair loop 16 % of the
-contact loads' time. The check reads the LLVM IR of each kernel, compiled
-afresh for the types the solver passes, and finds the basic blocks that lie on a cycle of
-its control-flow graph (the loops): no ``NRT_incref``/``NRT_decref`` call may be in one.
+the two; in the per-marker loops of the forcing this cost a quarter of the interpolation's
+time and in the DEM's pair loop a sixth of the contact loads' (benchmarks/README.md).
+The check reads the LLVM IR of each kernel, compiled afresh for the types the solver
+passes, and finds the basic blocks that lie on a cycle of its control-flow graph (the
+loops): no ``NRT_incref``/``NRT_decref`` call may be in one.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ TARGET = re.compile(r"label %([A-Za-z0-9_.$\-]+)")
 REFCOUNT = re.compile(r"@NRT_(incref|decref)\b")
 
 
-def _function_ir(llvm: str, name: str) -> str:
+def function_ir(llvm: str, name: str) -> str:
     """The body of the ``define`` whose symbol contains ``name``'s mangled form."""
     mangled = f"{len(name)}{name}"
     lines = llvm.splitlines()
@@ -84,11 +84,8 @@ def refcounts_in_loops(body: str) -> list[str]:
             blocks[current] = []
         else:
             blocks[current].append(line)
-    succ = {
-        b: {t for line in lines if line.strip().startswith(("br ", "switch ")) or "label %" in line
-            for t in TARGET.findall(line)}
-        for b, lines in blocks.items()
-    }  # fmt: skip
+    # a block's successors: the labels its terminator (br, switch) names
+    succ = {b: {t for line in lines for t in TARGET.findall(line)} for b, lines in blocks.items()}
 
     def reaches(src: str, dst: str) -> bool:
         seen, todo = set(), [src]
@@ -126,7 +123,7 @@ def _fresh_ir(kernel, signature) -> str:
     ids=["interpolation", "spreading", "contact loads"],
 )
 def test_hot_loops_do_no_reference_counting(kernel, signature):
-    body = _function_ir(_fresh_ir(kernel, signature), kernel.py_func.__name__)
+    body = function_ir(_fresh_ir(kernel, signature), kernel.py_func.__name__)
     assert REFCOUNT.search(body), "the function takes its arguments' references"
     assert refcounts_in_loops(body) == []
 

@@ -25,6 +25,7 @@ from numba import njit, prange
 from saltation_cli.kernels.contact import normal_load
 from saltation_cli.kernels.dem.parameters import EMPTY
 from saltation_cli.kernels.lubrication import lubrication_force
+from saltation_cli.kernels.neighbours import separation
 
 
 @njit(cache=True, inline="always")
@@ -135,30 +136,20 @@ def _sphere_loads(
     # made numba compile _contact a second time, for Literal[int](0))
     hint = np.int64(0)
     npair = nbr_count[i]
-    nsph = pos.shape[0]
     for p in range(npair + walls.shape[0]):
         # partner p: the npair listed neighbours first, then the walls as pseudo-partners
         # -> (history id, sphere index or -1, separation d, its squared length, partner
-        # radius (0 for a wall), a wall's overlap). A listed entry is a sphere or a
-        # periodic image (origin, offset: kernels.neighbours.separation, written out
-        # here: a helper inlined with the arrays left reference counting at every
-        # partner, tests/unit/test_kernel_refcounts.py); its history id and velocity are
-        # its origin's. A wall's separation is its unit normal (squared length 1), so the
+        # radius (0 for a wall), a wall's overlap). In the loop itself, not in a helper:
+        # an inlined helper taking the arrays left reference counting at every partner
+        # (tests/unit/test_kernel_refcounts.py). A listed entry is a sphere or a periodic
+        # image (kernels.neighbours.separation); its history id and velocity are its
+        # origin's. A wall's separation is its unit normal (squared length 1), so the
         # normal comes out exact. Nothing divides or takes a root here: the distance, the
         # normal, the effective mass and the lubrication radius are formed only for
         # partners in or near contact (most of a list is neither). ri is read once:
         # stores into the outputs would make the compiler reload it every partner.
         if p < npair:
-            e = nbr[i, p]
-            if e < nsph:
-                j = e
-                d0, d1, d2 = pos[e, 0] - pos[i, 0], pos[e, 1] - pos[i, 1], pos[e, 2] - pos[i, 2]
-            else:
-                m = e - nsph
-                j = origin[m]
-                d0 = (pos[j, 0] - pos[i, 0]) + offset[m, 0]
-                d1 = (pos[j, 1] - pos[i, 1]) + offset[m, 1]
-                d2 = (pos[j, 2] - pos[i, 2]) + offset[m, 2]
+            j, d0, d1, d2 = separation(i, nbr[i, p], pos, origin, offset)
             pid = j
             sumsq = d0 * d0 + d1 * d1 + d2 * d2
             rj = radius[j]
