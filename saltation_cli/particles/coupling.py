@@ -55,6 +55,7 @@ from saltation_cli.particles.ibm import (
     MarkerSet,
     MarkerStencils,
     direct_forcing,
+    forcing_order,
     ghost_layers,
     hydrodynamic_load,
 )
@@ -175,8 +176,9 @@ class ImmersedSpheres:
     # -- marker bookkeeping --------------------------------------------------------------
     def _marker_set(self, idx: np.ndarray, skip: bool) -> MarkerSet:
         """The markers of the spheres ``idx`` at their current positions (the buried ones
-        dropped when ``skip``), sorted by cell (x, then y, then z) for the cache of the
-        forcing kernels."""
+        dropped when ``skip``), stored in the order the forcing visits them
+        (:func:`~saltation_cli.particles.ibm.forcing_order`), so that it reads them in
+        sequence."""
         pos, rad = self.particles.position, self.particles.radius
         ms = MarkerSet.from_spheres(
             pos[idx],
@@ -198,8 +200,7 @@ class ImmersedSpheres:
             )
             ms = ms.select(~buried)
         ms.owner = idx[ms.owner].astype(np.int64)
-        cell = np.floor(ms.positions / self.h).astype(np.int64)
-        return ms.select(np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0])))
+        return ms.select(forcing_order(self.grid, ms.positions, self.kernel_id))
 
     def displaced_share(self) -> float:
         """The share of the mobile spheres more than a diameter (the nearest periodic image)

@@ -52,6 +52,27 @@ def _wrap(positions: np.ndarray, lengths, periodic) -> np.ndarray:
     return positions
 
 
+def forcing_order(grid: Domain, positions: np.ndarray, kernel_id: int) -> np.ndarray:
+    """The order :func:`direct_forcing` visits markers at ``positions`` in on ``grid``: the
+    slab sort of :class:`MarkerStencils` (x-slab, then cell x, y, z;
+    :func:`~saltation_cli.kernels.ibm.slabs.stencil_slabs`).
+
+    Markers stored in this order are read in sequence by the forcing's kernels: their
+    stencil rows, which the grid loads' addresses wait on, come in by the hardware's
+    prefetch (on the ``bench ibm`` bed, 0.75-0.8x the kernels' time against a cell sort
+    of their own).
+    """
+    pos = np.ascontiguousarray(positions, dtype=float)
+    order = np.empty(len(pos), np.int64)
+    start = np.zeros(max(2, int(grid.shape[0]) + 1), np.int64)
+    stencil_slabs(
+        pos, 1.0 / np.asarray(grid.spacing, dtype=float), int(kernel_id),
+        np.asarray(grid.periodic, dtype=np.bool_), np.asarray(grid.lengths, dtype=float),
+        int(grid.cells[0]) + 2, order, start, True,
+    )  # fmt: skip
+    return order
+
+
 @dataclass
 class MarkerSet:
     """The Lagrangian markers of all resolved spheres.
@@ -245,7 +266,8 @@ class MarkerStencils:
                 *args, self._shape, self.ghosts, self.idx, self.wts, self.cnt, int(first)
             )
         # the slabs are laid out on the one-ghost layout's n + 2 stored x indices
-        self.nslab = int(stencil_slabs(*args, self._cells_x + 2, self.order, self.start))
+        # the markers in storage order per slab: see forcing_order
+        self.nslab = int(stencil_slabs(*args, self._cells_x + 2, self.order, self.start, False))
         #: the stored y rows the stencils reach (the forcing's halo band)
         self.band = tuple(int(j) for j in stencil_band(self.idx, self.cnt))
 

@@ -294,6 +294,34 @@ def test_slab_layout(kid):
             assert widths.min() >= 2 * reach and widths.max() - widths.min() <= 1
 
 
+@pytest.mark.parametrize("axes", AXES)
+def test_slab_sort_by_cell_or_in_storage_order(axes):
+    """stencil_slabs: the same slabs either way; with by_cell each slab's markers by cell
+    (x, then y, then z; ties in storage order), without it in storage order."""
+    periodic = AXES[axes]
+    box = Box((37, 7, 6))
+    x = box.markers(np.random.default_rng(3), 400, periodic, clustered=200)
+    kid = dl.KERNEL_ROMA3
+    args = (np.ascontiguousarray(x), box.inv_h, kid, periodic, box.lengths)
+    got = {}
+    for by_cell in (True, False):
+        order = np.empty(len(x), np.int64)
+        start = np.zeros(box.shape[0] + 1, np.int64)
+        nslab = slabs.stencil_slabs(*args, box.cells[0] + 2, order, start, by_cell)
+        got[by_cell] = order, start[: nslab + 1].copy()
+    (by_cell, start), (stored, start_s) = got[True], got[False]
+    np.testing.assert_array_equal(start, start_s)
+    assert len(start) > 3 and start[-1] == len(x)
+    span = box.cells[0] + (0 if periodic[0] else 2)  # the slabs' x cells, as the kernel
+    top = np.array([span + 1, *(np.floor(box.lengths[1:] / box.h[1:]) + 1)])
+    cell = np.clip(np.floor(x / box.h), 0, top).astype(np.int64)
+    for s in range(len(start) - 1):
+        a, b = by_cell[start[s] : start[s + 1]], stored[start[s] : start[s + 1]]
+        np.testing.assert_array_equal(np.sort(a), b)  # the same markers, b in storage order
+        want = a[np.lexsort((a, cell[a, 2], cell[a, 1], cell[a, 0]))]
+        np.testing.assert_array_equal(a, want)
+
+
 @pytest.mark.parametrize("kid", REGISTRY)
 @pytest.mark.parametrize("c", [0, 1, 2])
 @pytest.mark.parametrize("axes", AXES)
@@ -509,7 +537,7 @@ def _stencils(box, x, kid, periodic):
     stencils.build_stencils(*args, shape, G, idx, wts, cnt, 0)
     order = np.empty(m, np.int64)
     start = np.zeros(box.shape[0] + 1, np.int64)
-    nslab = slabs.stencil_slabs(*args, box.cells[0] + 2, order, start)
+    nslab = slabs.stencil_slabs(*args, box.cells[0] + 2, order, start, True)
     return idx, wts, cnt, order, start, nslab
 
 

@@ -167,18 +167,21 @@ def _one_fixed_two_mobile():
 
 
 def test_marker_bookkeeping_keeps_the_stencils_of_moved_markers():
-    """Markers sorted by cell per group (fixed first); after the spheres move, positions,
+    """Markers stored per group (fixed first) in the forcing's cell order, which then
+    visits each slab's markers in storage order; after the spheres move, positions,
     targets and stencils equal a fresh build; the forcing skips the last measurement."""
-    from saltation_cli.particles.ibm import MarkerSet, MarkerStencils, _wrap
+    from saltation_cli.particles.ibm import MarkerSet, MarkerStencils, _wrap, forcing_order
 
     grid, _, particles, dem = _one_fixed_two_mobile()
     co = ImmersedSpheres(grid, particles, dem, rho_f=RHO_F)
     ms, nf = co.markers, co.n_fixed_markers
     assert np.all(ms.owner[:nf] == 0) and np.all(ms.owner[nf:] > 0)
     for sl in (slice(0, nf), slice(nf, None)):
-        cell = np.floor(ms.positions[sl] / grid.spacing).astype(np.int64)
-        key = (cell[:, 0] * 100 + cell[:, 1]) * 100 + cell[:, 2]
-        assert np.all(np.diff(key) >= 0)
+        order = forcing_order(co.grid, ms.positions[sl], co.kernel_id)
+        np.testing.assert_array_equal(order, np.arange(len(order)))
+    st = co._stencils
+    for s in range(st.nslab):
+        assert np.all(np.diff(st.order[st.start[s] : st.start[s + 1]]) > 0)
     rng = np.random.default_rng(2)
     particles.position[1:] += rng.uniform(-0.002, 0.002, (2, 3))
     particles.velocity[1:] = rng.standard_normal((2, 3))
@@ -201,9 +204,9 @@ def test_marker_bookkeeping_keeps_the_stencils_of_moved_markers():
 
 def test_mobile_markers_are_laid_out_anew_once_their_spheres_moved_a_diameter():
     """Below RELAYOUT_SHARE of the mobile spheres a diameter from their layout, the markers
-    keep their order; past it they are laid out anew at the current positions, sorted by
-    cell: the same markers, targets, stencils and forcing, to the bit, as a coupling built
-    there (a restart from the checkpoint's layout builds it so)."""
+    keep their order; past it they are laid out anew at the current positions, in the
+    forcing's cell order: the same markers, targets, stencils and forcing, to the bit, as
+    a coupling built there (a restart from the checkpoint's layout builds it so)."""
     import copy
 
     from saltation_cli.particles.coupling import RELAYOUT_SHARE
@@ -225,9 +228,10 @@ def test_mobile_markers_are_laid_out_anew_once_their_spheres_moved_a_diameter():
     assert co.markers is not first and np.array_equal(co.layout, particles.position)
     assert co.displaced_share() == 0.0
     ms, nf = co.markers, co.n_fixed_markers
-    cell = np.floor(ms.positions[nf:] / grid.spacing).astype(np.int64)
-    key = (cell[:, 0] * 100 + cell[:, 1]) * 100 + cell[:, 2]
-    assert np.all(np.diff(key) >= 0)  # stored in cell order again
+    from saltation_cli.particles.ibm import forcing_order
+
+    order = forcing_order(co.grid, ms.positions[nf:], co.kernel_id)
+    np.testing.assert_array_equal(order, np.arange(len(order)))  # in cell order again
     fresh = ImmersedSpheres(
         grid, copy.deepcopy(particles), copy.deepcopy(dem), rho_f=RHO_F
     )  # fmt: skip

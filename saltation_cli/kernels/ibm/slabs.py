@@ -106,19 +106,43 @@ def _row_cell(x, inv_h_a, ncell):
     return int(q)
 
 
+@njit(cache=True)
+def _sort_by(key, nslab, nx, order, start):
+    """``order`` = the markers by ``key`` (slab s * nx), stable; ``start`` the slab
+    offsets; returns nslab."""
+    nm = key.shape[0]
+    count = np.zeros(nslab + 1, np.int64)
+    for p in range(nm):
+        count[key[p] // nx + 1] += 1
+    for s in range(nslab):
+        count[s + 1] += count[s]
+    for s in range(nslab + 1):
+        start[s] = count[s]
+    for p in range(nm):
+        s = key[p] // nx
+        order[count[s]] = p
+        count[s] += 1
+    return nslab
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
-def stencil_slabs(markers, inv_h, kernel_id, periodic, lengths, n_stored_x, order, start):
+def stencil_slabs(
+    markers, inv_h, kernel_id, periodic, lengths, n_stored_x, order, start, by_cell
+):  # fmt: skip
     """Sort of the markers by x-slab of the fused spreading (the slab of the x base cell of
-    :func:`marker_cell`, centre staggering), within a slab by cell ``floor(x / h)`` (x,
-    then y, then z); returns nslab.
+    :func:`marker_cell`, centre staggering); returns nslab.
 
     ``order`` (M,) receives the markers slab by slab (the processing order of the fused
-    kernels: a sweep over the cells, fixed and moving markers together, so that markers
-    with the same centre stencils follow each other and the grid rows they share stay in
-    cache), ``start`` (at least nslab + 1) the slab offsets; nslab < 2 means: spread
-    serially (one slab of all markers, in this order too). Two stable counting sorts, by
-    (y, z) cell and then by (slab, x cell): the order is unique, whatever the thread count
-    (the keys are computed in parallel, the counting is serial).
+    kernels), ``start`` (at least nslab + 1) the slab offsets; nslab < 2 means: spread
+    serially (one slab of all markers). Within a slab the markers keep their storage
+    order, or with ``by_cell`` are sorted by cell ``floor(x / h)`` (x, then y, then z), so
+    that markers with the same centre stencils follow each other and the grid rows they
+    share stay in cache. The forcing visits in storage order (``by_cell`` False) markers
+    stored in the ``by_cell`` order (the couplings lay them out so): their stencil rows
+    are then read in sequence, whatever the cells the moving ones have reached since.
+    Stable counting sorts (by (y, z) cell, then by (slab, x cell); by slab alone without
+    ``by_cell``): the order is unique, whatever the thread count (the keys are computed in
+    parallel, the counting is serial).
     """
     nm = markers.shape[0]
     nslab, span = slab_layout(n_stored_x, periodic[0], kernel_id)
@@ -134,10 +158,15 @@ def stencil_slabs(markers, inv_h, kernel_id, periodic, lengths, n_stored_x, orde
     key_sx = np.empty(nm, np.int32)
     for t in prange((nm + CHUNK - 1) // CHUNK):
         for p in range(t * CHUNK, min(nm, (t + 1) * CHUNK)):
-            y = _row_cell(markers[p, 1], inv_h[1], ny)
-            key_yz[p] = y * nz + _row_cell(markers[p, 2], inv_h[2], nz)
             k = marker_cell(markers[p, 0], 0.5, inv_h[0], periodic[0], lengths[0], span)
-            key_sx[p] = slab_base[k] + _row_cell(markers[p, 0], inv_h[0], nx)
+            if by_cell:
+                y = _row_cell(markers[p, 1], inv_h[1], ny)
+                key_yz[p] = y * nz + _row_cell(markers[p, 2], inv_h[2], nz)
+                key_sx[p] = slab_base[k] + _row_cell(markers[p, 0], inv_h[0], nx)
+            else:
+                key_sx[p] = slab_base[k]
+    if not by_cell:
+        return _sort_by(key_sx, nslab, nx, order, start)
     count = np.zeros(max(ny * nz, nslab * nx) + 1, np.int32)
     for p in range(nm):
         count[key_yz[p] + 1] += 1
