@@ -248,7 +248,7 @@ class ImmersedSpheres:
         st = self._stencils
         refresh_markers(
             p.position, p.velocity, p.omega, ms.owner, ms.offsets, nf, st.inv_h,
-            self.kernel_id, st.periodic, st.lengths, st._shape, st.ghosts, ms.positions,
+            self.kernel_id, st.periodic, st.wrap, st.lengths, st._shape, st.ghosts, ms.positions,
             self._target, st.idx, st.wts, st.cnt,
         )  # fmt: skip
         st.update(ms.positions, len(ms))  # the slab sort only

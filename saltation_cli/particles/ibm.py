@@ -185,9 +185,13 @@ class MarkerStencils:
     Parameters
     ----------
     grid : the :class:`~saltation_cli.domain.Domain` of the velocity (a periodic axis needs
-        :func:`~saltation_cli.domain.ghosts_for_kernel` ghost layers: the stencils reach
-        into them); positions : (M, 3) marker positions; kernel_id : delta kernel id
-        (``saltation_cli.kernels.delta.KERNELS``).
+        :func:`~saltation_cli.domain.ghosts_for_kernel` ghost layers); positions : (M, 3)
+        marker positions; kernel_id : delta kernel id
+        (``saltation_cli.kernels.delta.KERNELS``). On one process (``grid.comm`` None,
+        no ``lengths``) the periodic axes' indices are wrapped into the unknowns
+        (``wrap``): the stencils read and write no periodic ghost, and
+        :func:`direct_forcing` does no periodic halo work; a rank's block keeps them in
+        its ghosts, which the distributed halo exchanges.
     halo : the halo the forcing fills and accumulates with (default ``Halo(grid)``; a
         rank's block takes the distributed one).
     lengths : the lengths of the stencils' periodic axes (default the grid's). A rank's
@@ -223,6 +227,8 @@ class MarkerStencils:
         self._cells_x = int(grid.cells[0])
         self.inv_h = 1.0 / np.asarray(grid.spacing, dtype=float)
         self.periodic = np.asarray(grid.periodic, dtype=np.bool_)
+        #: the periodic axes whose stencil indices are wrapped into the unknowns
+        self.wrap = self.periodic & (grid.comm is None and lengths is None)
         self.lengths = np.asarray(grid.lengths if lengths is None else lengths, dtype=float)
         self._shape = np.asarray(self.grid_shape, dtype=np.int64)
         m = len(positions)
@@ -263,8 +269,9 @@ class MarkerStencils:
         args = (pos, self.inv_h, self.kernel_id, self.periodic, self.lengths)
         if first < len(self):
             build_stencils(
-                *args, self._shape, self.ghosts, self.idx, self.wts, self.cnt, int(first)
-            )
+                pos, self.inv_h, self.kernel_id, self.periodic, self.wrap, self.lengths,
+                self._shape, self.ghosts, self.idx, self.wts, self.cnt, int(first),
+            )  # fmt: skip
         # the slabs are laid out on the one-ghost layout's n + 2 stored x indices
         # the markers in storage order per slab: see forcing_order
         self.nslab = int(stencil_slabs(*args, self._cells_x + 2, self.order, self.start, False))
@@ -326,11 +333,13 @@ def direct_forcing(
     ----------
     vel : (3, nx+2g, ny+2g, nz+2g) C-contiguous staggered velocity of ``grid`` (the
         predictor); updated in place, all ghosts refilled on return unless ``full_halo`` is
-        False (then only the wall ghosts are, and the periodic ones are not valid: zero in
-        the rows the stencils reach; the projection fills them).
-    grid : the :class:`~saltation_cli.domain.Domain` of ``vel``. Each sweep fills the
-        ghosts (the interpolation reads the periodic images), spreads into the velocity
-        with the periodic ghosts zeroed, and adds what landed in them to their owners
+        False (then only the wall ghosts are, and the periodic ones are not valid; the
+        projection fills them).
+    grid : the :class:`~saltation_cli.domain.Domain` of ``vel``. Each sweep fills the wall
+        ghosts and spreads into the velocity. Where the stencils keep a periodic axis in
+        its ghosts (a rank's block: :class:`MarkerStencils`' ``wrap`` unset), each sweep
+        also fills them (the interpolation reads the periodic images), spreads with them
+        zeroed and adds what landed in them to their owners
         (:meth:`~saltation_cli.halo.Halo.accumulate`).
     markers : the markers (positions, weights dV_l).
     marker_velocity : (M, 3) the desired velocities V_l (e.g. ``markers.rigid_velocity``).
@@ -397,14 +406,16 @@ def direct_forcing(
 
     halo = st.halo
     walls = tuple(a for a in range(3) if not grid.periodic[a])
-    periodic = any(grid.periodic)
+    # the periodic ghosts' zeroing, reverse and refill around every spreading; none when
+    # the stencils wrap every periodic axis (they then touch no periodic ghost)
+    periodic = any(grid.periodic[a] and not st.wrap[a] for a in range(3))
     # after the first fill, only the rows the stencils reach change: the periodic
     # ghosts' zeroing, reverse and refill are limited to them (the same values); on
     # ranks, the rows of every rank's (a neighbour's exchange must match in shape)
     band = st.band
     if grid.comm is not None:
         band = (-int(grid.max_over_ranks(-band[0])), int(grid.max_over_ranks(band[1])))
-    halo.fill_velocity(vel)
+    halo.fill_velocity(vel, (0, 1, 2) if periodic else walls)
     done = 0
     n = 0  # entries of history
     for s in range(sweeps + 1):
@@ -426,11 +437,12 @@ def direct_forcing(
         )  # fmt: skip
         done += 1
         if s + 1 < sweeps or measure_last:
-            # the next interpolation reads every ghost (of the band)
+            # the next interpolation reads every ghost (of the band; the walls' alone
+            # with wrapped stencils)
             if periodic:
                 halo.accumulate_fill(vel, band)
             else:
-                halo.fill_velocity(vel)
+                halo.fill_velocity(vel, walls)
         else:
             if periodic:
                 halo.accumulate(vel, band)

@@ -526,7 +526,9 @@ def test_buried_mask_neighbour_and_wall():
 # ----------------------------------------------------- precomputed stencils, fused kernels
 
 
-def _stencils(box, x, kid, periodic):
+def _stencils(box, x, kid, periodic, wrap=False):
+    """Stencils and slab sort of markers x; ``wrap``: the periodic axes' indices wrapped
+    into the unknowns (else they reach into the ghosts)."""
     m = len(x)
     w = stencils.stencil_width(kid)
     idx = np.zeros((m, 6, w), np.uint32)
@@ -534,7 +536,9 @@ def _stencils(box, x, kid, periodic):
     cnt = np.zeros((m, 6), np.uint8)
     shape = np.array(box.shape, np.int64)
     args = (np.ascontiguousarray(x), box.inv_h, kid, periodic, box.lengths)
-    stencils.build_stencils(*args, shape, G, idx, wts, cnt, 0)
+    stencils.build_stencils(
+        *args[:4], periodic & wrap, box.lengths, shape, G, idx, wts, cnt, 0
+    )  # fmt: skip
     order = np.empty(m, np.int64)
     start = np.zeros(box.shape[0] + 1, np.int64)
     nslab = slabs.stencil_slabs(*args, box.cells[0] + 2, order, start, True)
@@ -639,13 +643,74 @@ def test_fused_kernels_equal_the_numpy_twins(kid, axes, nx):
 
 @pytest.mark.parametrize("kid", REGISTRY)
 @pytest.mark.parametrize("axes", AXES)
-def test_fused_kernels_independent_of_thread_count(kid, axes):
+@pytest.mark.parametrize("nx", [6, 12, 37])
+def test_wrapped_stencils_touch_no_periodic_ghost(kid, axes, nx):
+    """With the periodic axes wrapped, every index is an unknown's on those axes (the
+    image's owner, with the same weights), the interpolation reads no ghost (nan there)
+    and gives what the ghost stencils give on the filled images, and the spreading
+    leaves the ghosts alone and equals the ghost stencils' folded into their owners (to
+    rounding: the sums' order differs)."""
+    periodic = AXES[axes]
+    box = Box((nx, 7, 6))
+    rng = np.random.default_rng(nx + 11 * kid)
+    x = box.markers(rng, 150, periodic, clustered=100)
+    m = len(x)
+    ghost = _stencils(box, x, kid, periodic)
+    wrapped = _stencils(box, x, kid, periodic, wrap=True)
+    idx, wts, cnt, order, start, nslab = wrapped
+    np.testing.assert_array_equal(wts, ghost[1])
+    np.testing.assert_array_equal(cnt, ghost[2])
+    for a in range(3):
+        n = box.cells[a]
+        for row in (2 * a, 2 * a + 1):
+            used = np.arange(idx.shape[2])[None, :] < cnt[:, row, None]
+            got, was = idx[:, row][used].astype(np.int64), ghost[0][:, row][used]
+            if periodic[a]:
+                assert np.all((got >= G) & (got < G + n))
+                np.testing.assert_array_equal(got, _owner(n)[was])
+            else:
+                np.testing.assert_array_equal(got, was)
+    vel = rng.standard_normal((3, *box.shape))
+    holes = np.stack([_images(v, periodic) for v in vel])  # the images filled
+    nan_ghosts = holes.copy()
+    for a in range(3):
+        if periodic[a]:
+            sl = [slice(None)] * 4
+            for ghosts in (slice(0, G), slice(G + box.cells[a], None)):
+                sl[a + 1] = ghosts
+                nan_ghosts[tuple(sl)] = np.nan
+    target = rng.standard_normal((m, 3))
+    f_w, f_g = np.empty((m, 3)), np.empty((m, 3))
+    cm = np.zeros(-(-m // stencils.CHUNK))
+    transfer.interpolate_slip(nan_ghosts, idx, wts, cnt, target, 7.0, f_w, cm, order)
+    transfer.interpolate_slip(holes, *ghost[:3], target, 7.0, f_g, cm.copy(), ghost[3])
+    _close(f_w, f_g)  # to rounding: a z row across the seam takes the general path's sum
+    w = rng.uniform(0.5, 1.5, m) * box.h.prod()
+    none = np.zeros((3, 1, 1, 1))
+    v_w, g_part = nan_ghosts.copy(), np.zeros_like(holes)
+    transfer.spread_stencils(
+        f_w, w, 0.3, idx, wts, cnt, box.inv_h, v_w, none, False, np.zeros((m, 3)), order,
+        start, nslab,
+    )  # fmt: skip
+    transfer.spread_stencils(
+        f_w, w, 0.3, *ghost[:3], box.inv_h, g_part, none, False, np.zeros((m, 3)), *ghost[3:]
+    )  # fmt: skip
+    ghost_cells = np.isnan(nan_ghosts)
+    assert np.all(np.isnan(v_w[ghost_cells]))  # untouched
+    want = np.where(ghost_cells, 0.0, holes) + np.stack([_fold(g, periodic) for g in g_part])
+    _close(np.where(ghost_cells, 0.0, v_w), want)
+
+
+@pytest.mark.parametrize("kid", REGISTRY)
+@pytest.mark.parametrize("axes", AXES)
+@pytest.mark.parametrize("wrap", [False, True])
+def test_fused_kernels_independent_of_thread_count(kid, axes, wrap):
     periodic = AXES[axes]
     box = Box((96, 12, 10), lengths=(3.0, 0.4, 0.3))
     rng = np.random.default_rng(77 + kid)
     x = box.markers(rng, 4000, periodic, clustered=3000)
     m = len(x)
-    idx, wts, cnt, order, start, nslab = _stencils(box, x, kid, periodic)
+    idx, wts, cnt, order, start, nslab = _stencils(box, x, kid, periodic, wrap)
     vel = rng.standard_normal((3, *box.shape))
     target = rng.standard_normal((m, 3))
     w = rng.uniform(0.5, 1.5, m) * box.h.prod()
@@ -654,7 +719,7 @@ def test_fused_kernels_independent_of_thread_count(kid, axes):
     try:
         for n in (1, 2, 2):
             numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
-            st = _stencils(box, x, kid, periodic)
+            st = _stencils(box, x, kid, periodic, wrap)
             for a, b in zip(st, (idx, wts, cnt, order, start, nslab), strict=True):
                 np.testing.assert_array_equal(a, b)
             force = np.empty((m, 3))
@@ -673,7 +738,8 @@ def test_fused_kernels_independent_of_thread_count(kid, axes):
 
 
 @pytest.mark.parametrize("kid", REGISTRY)
-def test_refresh_markers_equals_positions_targets_and_stencils(kid):
+@pytest.mark.parametrize("wrap", [False, True])
+def test_refresh_markers_equals_positions_targets_and_stencils(kid, wrap):
     from saltation_cli.particles.ibm import MarkerSet, _wrap
 
     periodic = CHANNEL
@@ -689,13 +755,14 @@ def test_refresh_markers_equals_positions_targets_and_stencils(kid):
     idx, wts, cnt = np.zeros((m, 6, w), np.uint32), np.zeros((m, 6, w)), np.zeros((m, 6), np.uint8)
     stencils.refresh_markers(
         centres, vel_p, om_p, ms.owner, ms.offsets, first, box.inv_h, kid, periodic,
-        box.lengths, np.array(box.shape, np.int64), G, pos, target, idx, wts, cnt,
+        periodic & wrap, box.lengths, np.array(box.shape, np.int64), G, pos, target, idx, wts,
+        cnt,
     )  # fmt: skip
     want = _wrap(centres[ms.owner] + ms.offsets, box.lengths, periodic)
     np.testing.assert_allclose(pos[first:], want[first:], rtol=0, atol=1e-15)
     assert np.all(pos[:first] == 0.0)
     np.testing.assert_allclose(target[first:], ms.rigid_velocity(vel_p, om_p)[first:], atol=1e-14)
-    ref = _stencils(box, pos, kid, periodic)
+    ref = _stencils(box, pos, kid, periodic, wrap)
     np.testing.assert_array_equal(idx[first:], ref[0][first:])
     np.testing.assert_array_equal(wts[first:], ref[1][first:])
     np.testing.assert_array_equal(cnt[first:], ref[2][first:])

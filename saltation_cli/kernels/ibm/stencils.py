@@ -8,12 +8,15 @@ a == c (faces) and 1/2 otherwise (centres), for one ghost layer; with g ghost la
 (a :class:`~saltation_cli.domain.Domain`) every stored index is shifted by g - 1.
 :func:`_axis_stencil` gives the indices and weights along one axis (one square root per
 axis for the registry kernels, by the closed forms of the 3 or 4 weights; the generic
-``delta1d`` loop otherwise). No index is wrapped:
+``delta1d`` loop otherwise). Along each axis:
 
 - periodic axis: the marker's coordinate is taken into [0, L), and its stencil reaches
   into the ghosts (``domain.ghosts_for_kernel`` layers suffice): the interpolation reads
   the periodic images the halo filled, the spreading writes into them and
-  :meth:`~saltation_cli.halo.Halo.accumulate` adds them to their owners;
+  :meth:`~saltation_cli.halo.Halo.accumulate` adds them to their owners; or, with the
+  axis's ``wrap`` set (an axis whole on this block), the indices are wrapped into the
+  unknowns g .. g + n - 1 (:func:`_wrapped`), so that neither reads nor writes a ghost
+  and the forcing needs no periodic halo work;
 - wall axis: the stencil is clipped to the one-ghost layout's stored range (the first
   ghost layer included, stored indices g - 1 .. g + n), whatever the ghost width: the
   same stencils as with one layer, and interpolation and spreading stay exact adjoints
@@ -117,14 +120,28 @@ def stencil_width(kernel_id):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _wrapped(i, wrap_a, n_stored, shift):
+    """The stored index i of a periodic axis taken into its unknowns g .. g + n - 1 (g =
+    shift + 1 ghost layers, n = n_stored - 2 g) when ``wrap_a``; else i."""
+    if wrap_a:
+        n = n_stored - 2 * (shift + 1)
+        if i <= shift:
+            return i + n
+        if i > shift + n:
+            return i - n
+    return i
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _fill_axis(
-    p, a, x, inv_h_a, kernel_id, periodic_a, length_a, n_stored, shift, idx, wts, cnt, ii, ww
-):
+    p, a, x, inv_h_a, kernel_id, periodic_a, wrap_a, length_a, n_stored, shift, idx, wts, cnt,
+    ii, ww,
+):  # fmt: skip
     """Rows 2 a (face) and 2 a + 1 (centre) of marker p from its coordinate x along axis a:
     the indices and weights of :func:`_axis_stencil` (``shift`` = g - 1 for g ghost
-    layers); roma3 has an inline path (one coordinate wrap for both staggerings, no
-    scratch copies), near the ends of the stored range or for other kernels the routine
-    itself is called."""
+    layers), wrapped into the unknowns when ``wrap_a`` (:func:`_wrapped`); roma3 has an
+    inline path (one coordinate wrap for both staggerings, no scratch copies), near the
+    ends of the stored range or for other kernels the routine itself is called."""
     width = idx.shape[2]
     if periodic_a:
         x = x - length_a * math.floor(x / length_a)
@@ -143,9 +160,9 @@ def _fill_axis(
             w2 = (2.0 - 3.0 * r - root) * (1.0 / 6.0)
             m = i0 - 1 + shift
             if w0 != 0.0 and w2 != 0.0:  # the common case: straight stores
-                idx[p, row, 0] = m
-                idx[p, row, 1] = m + 1
-                idx[p, row, 2] = m + 2
+                idx[p, row, 0] = _wrapped(m, wrap_a, n_stored, shift)
+                idx[p, row, 1] = _wrapped(m + 1, wrap_a, n_stored, shift)
+                idx[p, row, 2] = _wrapped(m + 2, wrap_a, n_stored, shift)
                 wts[p, row, 0] = w0
                 wts[p, row, 1] = w1
                 wts[p, row, 2] = w2
@@ -153,14 +170,14 @@ def _fill_axis(
             else:  # a marker on a half index: zero weights are left out
                 c = 0
                 if w0 != 0.0:
-                    idx[p, row, c] = m
+                    idx[p, row, c] = _wrapped(m, wrap_a, n_stored, shift)
                     wts[p, row, c] = w0
                     c += 1
-                idx[p, row, c] = m + 1
+                idx[p, row, c] = _wrapped(m + 1, wrap_a, n_stored, shift)
                 wts[p, row, c] = w1
                 c += 1
                 if w2 != 0.0:
-                    idx[p, row, c] = m + 2
+                    idx[p, row, c] = _wrapped(m + 2, wrap_a, n_stored, shift)
                     wts[p, row, c] = w2
                     c += 1
         else:
@@ -168,7 +185,7 @@ def _fill_axis(
             c = min(_axis_stencil(x, 0.5 * s, inv_h_a, kernel_id, periodic_a, length_a,
                                   n_stored, shift, ii, ww), width)  # fmt: skip
             for j in range(c):
-                idx[p, row, j] = ii[j]
+                idx[p, row, j] = _wrapped(np.int64(ii[j]), wrap_a, n_stored, shift)
                 wts[p, row, j] = ww[j]
         cnt[p, row] = c
         for j in range(c, width):
@@ -178,12 +195,13 @@ def _fill_axis(
 
 @njit(cache=True, error_model="numpy")
 def build_stencils(
-    markers, inv_h, kernel_id, periodic, lengths, shape, ghosts, idx, wts, cnt, j0
+    markers, inv_h, kernel_id, periodic, wrap, lengths, shape, ghosts, idx, wts, cnt, j0
 ):  # fmt: skip
     """Fill the stencils of the markers j0..M-1 (rows ``2 a + t``, see above).
 
     ``shape`` (3,) int64: the stored sizes (n + 2 g) of the velocity components, ``ghosts``
-    their ghost layers g. Serial: it
+    their ghost layers g; ``wrap`` (3,) bool: the periodic axes whose indices are wrapped
+    into the unknowns (see above). Serial: it
     runs once per marker set (the moving markers are refreshed by :func:`refresh_markers`),
     and a parallel loop would cost seconds more to compile on a first run."""
     ii = np.empty(MAXW, np.uint64)
@@ -192,15 +210,15 @@ def build_stencils(
     for p in range(j0, markers.shape[0]):
         for a in range(3):
             _fill_axis(
-                p, a, markers[p, a], inv_h[a], kernel_id, periodic[a], lengths[a],
+                p, a, markers[p, a], inv_h[a], kernel_id, periodic[a], wrap[a], lengths[a],
                 shape[a], shift, idx, wts, cnt, ii, ww,
             )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
 def _refresh_run(
-    centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, lengths, shape,
-    ghosts, positions, target, idx, wts, cnt, p0, p1,
+    centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, wrap, lengths,
+    shape, ghosts, positions, target, idx, wts, cnt, p0, p1,
 ):  # fmt: skip
     """:func:`refresh_markers` of the markers p0..p1-1 (one thread's share: a function of
     its own, which the parallel loop calls, compiles in a fraction of the time inlined)."""
@@ -222,18 +240,19 @@ def _refresh_run(
                     x = 0.0
             positions[p, a] = x
             _fill_axis(
-                p, a, x, inv_h[a], kernel_id, periodic[a], lengths[a], shape[a], shift,
-                idx, wts, cnt, ii, ww,
+                p, a, x, inv_h[a], kernel_id, periodic[a], wrap[a], lengths[a], shape[a],
+                shift, idx, wts, cnt, ii, ww,
             )  # fmt: skip
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def refresh_markers(
-    centres, velocity, omega, owner, offsets, j0, inv_h, kernel_id, periodic, lengths,
+    centres, velocity, omega, owner, offsets, j0, inv_h, kernel_id, periodic, wrap, lengths,
     shape, ghosts, positions, target, idx, wts, cnt,
 ):  # fmt: skip
     """Markers j0..M-1 of rigid spheres: positions ``x_p + r_l`` (wrapped into [0, L) on
-    periodic axes), target velocities ``u_p + omega_p x r_l`` and their stencils."""
+    periodic axes), target velocities ``u_p + omega_p x r_l`` and their stencils (the
+    indices wrapped along the axes of ``wrap``, as :func:`build_stencils`)."""
     nm = positions.shape[0]
     nchunk = (nm - j0 + CHUNK - 1) // CHUNK
     for t in prange(nchunk):
@@ -241,8 +260,8 @@ def refresh_markers(
         p0 = np.int64(j0 + t * CHUNK)
         p1 = np.int64(min(nm, p0 + CHUNK))
         _refresh_run(
-            centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, lengths,
-            shape, ghosts, positions, target, idx, wts, cnt, p0, p1,
+            centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, wrap,
+            lengths, shape, ghosts, positions, target, idx, wts, cnt, p0, p1,
         )  # fmt: skip
 
 
