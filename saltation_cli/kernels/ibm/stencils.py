@@ -137,14 +137,14 @@ def _fill_axis(
     p, a, x, inv_h_a, kernel_id, periodic_a, wrap_a, length_a, n_stored, shift, idx, wts, cnt,
     ii, ww,
 ):  # fmt: skip
-    """Rows 2 a (face) and 2 a + 1 (centre) of marker p from its coordinate x along axis a:
-    the indices and weights of :func:`_axis_stencil` (``shift`` = g - 1 for g ghost
-    layers), wrapped into the unknowns when ``wrap_a`` (:func:`_wrapped`); roma3 has an
-    inline path (one coordinate wrap for both staggerings, no scratch copies), near the
-    ends of the stored range or for other kernels the routine itself is called."""
+    """Rows 2 a (face) and 2 a + 1 (centre) of marker p from its coordinate x along axis a
+    (taken into [0, L) by the caller on a periodic axis: one division a coordinate, which
+    was a sixth of the refresh's time when done here again): the indices and weights of
+    :func:`_axis_stencil` (``shift`` = g - 1 for g ghost layers), wrapped into the
+    unknowns when ``wrap_a`` (:func:`_wrapped`); roma3 has an inline path (no scratch
+    copies), near the ends of the stored range or for other kernels the routine itself is
+    called."""
     width = idx.shape[2]
-    if periodic_a:
-        x = x - length_a * math.floor(x / length_a)
     for s in range(2):
         row = 2 * a + s
         q = x * inv_h_a + 0.5 * s  # the one-ghost layout's: weights independent of g
@@ -209,8 +209,11 @@ def build_stencils(
     shift = ghosts - 1
     for p in range(j0, markers.shape[0]):
         for a in range(3):
+            x = markers[p, a]
+            if periodic[a]:
+                x = x - lengths[a] * math.floor(x / lengths[a])
             _fill_axis(
-                p, a, markers[p, a], inv_h[a], kernel_id, periodic[a], wrap[a], lengths[a],
+                p, a, x, inv_h[a], kernel_id, periodic[a], wrap[a], lengths[a],
                 shape[a], shift, idx, wts, cnt, ii, ww,
             )  # fmt: skip
 
