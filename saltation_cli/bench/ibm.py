@@ -6,8 +6,9 @@ D = 1 mm), keeping the spheres whose centre lies a radius inside the cut faces s
 sphere overlaps its periodic image; those with centre below 1 mm are fixed (the paper's
 rule). The flow is the paper's fluid in a wall-bounded channel with a free-slip lid, started
 from a perturbed log-like profile. Reported: ns per marker per forcing sweep, the laden step
-and the single-phase step on the same grid (ns per cell per step) and the split of the
-laden step into fluid / IBM / DEM. The host's triad bandwidth and gather costs
+and the single-phase step on the same grid, taken in turn (ns per cell per step, medians;
+their ratio the median of the pairs') and the split of the laden step into fluid / IBM /
+DEM. The host's triad bandwidth and gather costs
 (:mod:`saltation_cli.bench.machine`) are measured beside, and the single-phase step is set
 against its bandwidth floor.
 """
@@ -72,8 +73,32 @@ def bed_subdomain():
     return pos, dia, pos[:, 1] < 1.0e-3
 
 
+def alternated(single, laden, steps: int) -> tuple[float, float, float]:
+    """(single-phase step, laden step, laden / single-phase) in seconds: the medians of
+    ``steps`` single-phase and laden steps taken in turn after two warm-up steps each, and
+    the median of each pair's ratio.
+
+    In turn, so that both see the same host: its speed swings by 20 % and more within a
+    minute, which separate runs of the two carried into the ratio (1.72-2.38 in one
+    session, the same code)."""
+    for _ in range(2):
+        single()
+        laden()
+    t_single, t_laden = np.empty(steps), np.empty(steps)
+    for n in range(steps):
+        t0 = time.perf_counter()
+        single()
+        t1 = time.perf_counter()
+        laden()
+        t_single[n], t_laden[n] = t1 - t0, time.perf_counter() - t1
+    return (
+        float(np.median(t_single)), float(np.median(t_laden)),
+        float(np.median(t_laden / t_single)),
+    )  # fmt: skip
+
+
 def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResult:
-    """Time ``steps`` laden and single-phase steps (after two warm-up steps each)."""
+    """Time ``steps`` single-phase and laden steps, taken in turn (:func:`alternated`)."""
     import numba
 
     from saltation_cli.domain import Domain
@@ -120,7 +145,6 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
     force = case.forcing.body_force or (0.0, 0.0, 0.0)
     single = FluidSolver(dom, nu, body_force=force, scheme=scheme, workers=threads)
     s_state = fresh_flow()
-    t_single = timed(lambda: single.step(s_state, dt), steps)
 
     particles = ParticleState.from_arrays(pos, dia, mat.density, fixed)
     dem = DEM(
@@ -154,7 +178,7 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
         laden.step(l_state, dt)
         coupling.after_fluid_step(l_state.vel, dt)
 
-    t_laden = timed(laden_step, steps)
+    t_single, t_laden, ratio = alternated(lambda: single.step(s_state, dt), laden_step, steps)
 
     # the split: the forcing hook timed inside the step, the rest by parts
     hook = coupling.force
@@ -218,7 +242,7 @@ def run_ibm_bench(steps: int, threads: int, scheme: str = "ab2") -> IBMBenchResu
         ns_per_marker_sweep=per_sweep / len(coupling.markers) * 1e9,
         ns_per_cell_step_laden=t_laden / n_cells * 1e9,
         ns_per_cell_step_single_phase=t_single / n_cells * 1e9,
-        ratio=t_laden / t_single,
+        ratio=ratio,
         split_ns_per_cell={k_: v / steps / n_cells * 1e9 for k_, v in parts.items()},
         cells_near_spheres=float((near > 0.0).mean()),
         bytes_per_cell_step_floor=float(floor_bytes),
