@@ -33,6 +33,8 @@ A periodic y axis takes no band.
 
 from __future__ import annotations
 
+import numpy as np
+
 from saltation_cli.domain import Domain
 from saltation_cli.kernels.halo import (
     ACCUMULATE,
@@ -120,21 +122,33 @@ class Halo:
         f[lo] = f[lo_src]
         f[hi] = f[hi_src]
 
-    def _mirror(self, f, axis: int, low_sign: float, high_sign: float) -> None:
+    def _mirror(self, f, axis: int, low_sign: float, high_sign: float, sides=(True, True)):
+        """Ghost planes = sign x their mirror images (in place: no temporary planes), at
+        the low and/or high wall (``sides``)."""
         g, n = self.g, f.shape[axis] - 2 * self.g
         for k in range(g):
-            f[_plane(axis, g - 1 - k)] = low_sign * f[_plane(axis, g + k)]
-            f[_plane(axis, g + n + k)] = high_sign * f[_plane(axis, g + n - 1 - k)]
+            if sides[0]:
+                np.multiply(f[_plane(axis, g + k)], low_sign, out=f[_plane(axis, g - 1 - k)])
+            if sides[1]:
+                np.multiply(
+                    f[_plane(axis, g + n - 1 - k)], high_sign, out=f[_plane(axis, g + n + k)]
+                )  # fmt: skip
 
-    def _odd_normal(self, f, axis: int) -> None:
+    def _odd_normal(self, f, axis: int, sides=(True, True)) -> None:
+        """The wall-normal component at the walls (``sides``): zero on the wall face, odd
+        about it in the ghosts."""
         g, n = self.g, f.shape[axis] - 2 * self.g
         lo, hi = g - 1, g + n - 1  # the wall faces
-        f[_plane(axis, lo)] = 0.0
-        f[_plane(axis, hi)] = 0.0
-        for k in range(1, g):
-            f[_plane(axis, lo - k)] = -f[_plane(axis, lo + k)]
-        for k in range(1, g + 1):
-            f[_plane(axis, hi + k)] = -f[_plane(axis, hi - k)]
+        if sides[0]:
+            f[_plane(axis, lo)] = 0.0
+        if sides[1]:
+            f[_plane(axis, hi)] = 0.0
+        if sides[0]:
+            for k in range(1, g):
+                np.negative(f[_plane(axis, lo + k)], out=f[_plane(axis, lo - k)])
+        if sides[1]:
+            for k in range(1, g + 1):
+                np.negative(f[_plane(axis, hi - k)], out=f[_plane(axis, hi + k)])
 
     def fill_scalar(self, field, wall_sign: tuple[float, ...]) -> None:
         """Fill the ghosts of a cell-centred field; ``wall_sign[code]`` is the mirror sign
@@ -146,21 +160,36 @@ class Halo:
             else:
                 self._mirror(field, axis, wall_sign[low], wall_sign[high])
 
-    def fill_velocity(self, vel, axes: tuple[int, ...] = (0, 1, 2), band=None) -> None:
+    def fill_velocity(
+        self, vel, axes: tuple[int, ...] = (0, 1, 2), band=None, walls_band=None
+    ) -> None:
         """Fill the ghosts of the staggered velocity (3, *shape) along ``axes`` (the
-        periodic ones over the rows of ``band``; the walls' always whole)."""
+        periodic ones over the rows of ``band``; the walls' whole). With ``walls_band``
+        (j0, j1), of the y walls only those whose ghosts or mirrored rows these rows meet
+        (:meth:`_wall_sides`): for a caller that wrote only there since a whole fill, the
+        others' ghosts still hold their values."""
         band = self._band(band)
         for axis in axes:
             low, high = self.faces[2 * axis], self.faces[2 * axis + 1]
             if low == PERIODIC:  # the three components alike, in one copy
                 self._periodic(vel, axis, band)
                 continue
+            sides = self._wall_sides(axis, walls_band)
             for c in range(3):
                 f = vel[c]
                 if c == axis:
-                    self._odd_normal(f, axis)
+                    self._odd_normal(f, axis, sides)
                 else:
-                    self._mirror(f, axis, _TANGENTIAL_SIGN[low], _TANGENTIAL_SIGN[high])
+                    self._mirror(f, axis, _TANGENTIAL_SIGN[low], _TANGENTIAL_SIGN[high], sides)
+
+    def _wall_sides(self, axis: int, walls_band) -> tuple[bool, bool]:
+        """(low, high): the walls of ``axis`` to fill; with ``walls_band`` (y rows j0..j1-1)
+        on the y axis, those whose rows (0 .. 2g - 1 at the low wall, ny - 2g - 1 .. ny - 1
+        at the high one, ny the stored rows) come within a row of it."""
+        if walls_band is None or axis != 1:
+            return True, True
+        g, ny = self.g, self.domain.shape[1]
+        return int(walls_band[0]) <= 2 * g, int(walls_band[1]) >= ny - 2 * g - 1
 
     # -- reverse ----------------------------------------------------------------------------
     def zero_periodic(self, field, band=None) -> None:

@@ -441,12 +441,12 @@ def direct_forcing(
             # with wrapped stencils)
             if periodic:
                 halo.accumulate_fill(vel, band)
-            else:
-                halo.fill_velocity(vel, walls)
+            else:  # the walls the spreading reached (the others' ghosts are as filled)
+                halo.fill_velocity(vel, walls, walls_band=band)
         else:
             if periodic:
                 halo.accumulate(vel, band)
-            halo.fill_velocity(vel, walls)
+            halo.fill_velocity(vel, walls, walls_band=band)
     if with_out and periodic:
         halo.accumulate(force_out, band)
     if full_halo:

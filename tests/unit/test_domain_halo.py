@@ -166,3 +166,34 @@ def test_accumulate_fill_is_accumulate_then_fill(faces, band):
     np.testing.assert_array_equal(a, b)
     if band is not None and faces == "channel":
         np.testing.assert_array_equal(b[:, :, 5:8], vel[:, :, 5:8])
+
+
+@pytest.mark.parametrize("g", [1, 2, 3])
+def test_walls_band_fills_only_the_walls_it_reaches(g):
+    """fill_velocity(walls_band=...): a y wall whose ghosts or mirrored rows the band
+    comes within a row of is refilled as a whole fill does, the other left as the x
+    walls' fill (always whole) left it."""
+    codes = (NO_SLIP, NO_SLIP, NO_SLIP, FREE_SLIP, PERIODIC, PERIODIC)
+    dom = Domain(StaggeredGrid((6, 12, 5), (1.0, 1.0, 1.0), codes), ghosts=g)
+    halo = Halo(dom)
+    ny = dom.shape[1]
+    rng = np.random.default_rng(4)
+    vel = rng.standard_normal((3, *dom.shape))
+    whole, x_only = vel.copy(), vel.copy()
+    halo.fill_velocity(whole, (0, 1))
+    halo.fill_velocity(x_only, (0,))
+    low_rows = slice(0, 2 * g)  # the low wall's ghosts and mirrored rows
+    high_rows = slice(ny - 2 * g - 1, ny)
+    for band, low, high in (
+        ((2 * g + 1, ny - 2 * g - 2), False, False),
+        ((2 * g, 2 * g + 1), True, False),
+        ((ny - 2 * g - 2, ny - 2 * g - 1), False, True),
+        ((0, ny), True, True),
+    ):
+        got = vel.copy()
+        halo.fill_velocity(got, (0, 1), walls_band=band)
+        for rows, filled in ((low_rows, low), (high_rows, high)):
+            ref = whole if filled else x_only
+            np.testing.assert_array_equal(got[:, :, rows], ref[:, :, rows])
+        middle = slice(2 * g, ny - 2 * g - 1)
+        np.testing.assert_array_equal(got[:, :, middle], whole[:, :, middle])
