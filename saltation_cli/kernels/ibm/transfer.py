@@ -174,9 +174,10 @@ def interpolate_slip(vel, idx, wts, cnt, target, inv_dt, force, chunk_max, order
     ``V - U`` and the marker force ``force[l, c] = (target[l, c] - U_c) * inv_dt``;
     ``chunk_max`` (ceil(M / CHUNK),) receives the max Euclidean slip of each chunk of
     markers (the caller takes the max: independent of the thread count). The markers are
-    visited in ``order`` (e.g. the cell order of :func:`.slabs.stencil_slabs`):
-    markers sorted by cell make it several times faster (cache); the values do not depend
-    on the order.
+    visited in ``order`` (e.g. the slab order of :func:`.slabs.stencil_slabs`): markers
+    visited by cell make it several times faster (the field's rows in cache), and stored
+    in that order faster again (their stencil rows read in sequence); the values do not
+    depend on the order.
 
     The field is read through its flat view with unsigned offsets (no negative-index
     wraparound per load). A marker with full 3-point rows and no z wrap
