@@ -34,15 +34,19 @@ def marker_loads(marker_force, weights, offsets, owner, force, torque):
 
 
 @njit(cache=True, inline="always")
-def _level_set(p0, p1, p2, p3, p4, p5, p6, p7):
-    """sum -phi H(-phi) / sum |phi| over eight corner distances, in this order."""
-    neg = 0.0
-    tot = 0.0
-    for phi in (p0, p1, p2, p3, p4, p5, p6, p7):
-        tot += abs(phi)
-        if phi < 0.0:
-            neg -= phi
-    return neg / tot if tot > 0.0 else 0.0
+def _corner_plane(q00, q01, q10, q11, ez2, r):
+    """(sum -phi H(-phi), sum |phi|) over the four corners of one z plane of a face: the
+    corner distances ``phi = sqrt(q_ab + ez^2) - r`` (q_ab the corner columns' squared
+    in-plane distances). The level set of a face is (n_lo + n_hi) / (t_lo + t_hi) of its
+    two planes, and the upper plane of face k is the lower one of face k + 1: its sums
+    are carried, not its four distances."""
+    p0 = math.sqrt(q00 + ez2) - r
+    p1 = math.sqrt(q01 + ez2) - r
+    p2 = math.sqrt(q10 + ez2) - r
+    p3 = math.sqrt(q11 + ez2) - r
+    tot = (abs(p0) + abs(p1)) + (abs(p2) + abs(p3))
+    neg = (max(-p0, 0.0) + max(-p1, 0.0)) + (max(-p2, 0.0) + max(-p3, 0.0))
+    return neg, tot
 
 
 @njit(cache=True)
@@ -86,8 +90,7 @@ def _image_inner(vel, cx, cy, cz, r, h, n, dvol, half_diag, acc):
                 eym, eyp = ry - 0.5 * h[1], ry + 0.5 * h[1]
                 q00, q01 = exm * exm + eym * eym, exm * exm + eyp * eyp
                 q10, q11 = exp_ * exp_ + eym * eym, exp_ * exp_ + eyp * eyp
-                lo00 = lo01 = lo10 = lo11 = 0.0
-                hi00 = hi01 = hi10 = hi11 = 0.0
+                n_lo = t_lo = n_hi = t_hi = 0.0  # the corner planes' sums (_corner_plane)
                 # the faces ka..kb lie inside by a cell's margin (alpha = 1 by the
                 # test below too): summed in a loop without tests, in the same order
                 ka, kb = k1 + 1, k1
@@ -97,7 +100,7 @@ def _image_inner(vel, cx, cy, cz, r, h, n, dvol, half_diag, acc):
                     kb = min(k1, math.floor((cz + zi) / h[2] + s2) - 1)
                     if ka > kb:
                         ka = k1 + 1  # none
-                cached = k0 - 2  # the face whose upper corners are in hi**
+                cached = k0 - 2  # the face whose upper corner plane is in n_hi, t_hi
                 k = k0 - 1
                 while k < k1:
                     k += 1
@@ -131,24 +134,15 @@ def _image_inner(vel, cx, cy, cz, r, h, n, dvol, half_diag, acc):
                         alpha = 1.0
                     else:
                         if cached == k - 1:
-                            lo00, lo01, lo10, lo11 = hi00, hi01, hi10, hi11
+                            n_lo, t_lo = n_hi, t_hi
                         else:
                             ez = rz - 0.5 * h[2]
-                            ez2 = ez * ez
-                            lo00 = math.sqrt(q00 + ez2) - r
-                            lo01 = math.sqrt(q01 + ez2) - r
-                            lo10 = math.sqrt(q10 + ez2) - r
-                            lo11 = math.sqrt(q11 + ez2) - r
+                            n_lo, t_lo = _corner_plane(q00, q01, q10, q11, ez * ez, r)
                         ez = rz + 0.5 * h[2]
-                        ez2 = ez * ez
-                        hi00 = math.sqrt(q00 + ez2) - r
-                        hi01 = math.sqrt(q01 + ez2) - r
-                        hi10 = math.sqrt(q10 + ez2) - r
-                        hi11 = math.sqrt(q11 + ez2) - r
+                        n_hi, t_hi = _corner_plane(q00, q01, q10, q11, ez * ez, r)
                         cached = k
-                        alpha = _level_set(
-                            lo00, hi00, lo01, hi01, lo10, hi10, lo11, hi11
-                        )  # fmt: skip
+                        tot = t_lo + t_hi
+                        alpha = (n_lo + n_hi) / tot if tot > 0.0 else 0.0
                         if alpha == 0.0:
                             continue
                     u = alpha * vel[c, i, j, k] * dvol
@@ -182,9 +176,10 @@ def inner_integrals(vel, ghosts, spheres, centres, radii, h, first, offset, line
     position minus the image's centre, ``dV = hx hy hz``. The 0/1 cases are found by
     squared distances and the rows of the bounding box are cut to the sphere's reach
     (equal to evaluating every face of the box, to rounding at the 0/1 thresholds). Along
-    a row the level set's corner distances are shared: the upper four corners of face k
-    are the lower four of face k + 1, so a cut face costs four square roots, not eight
-    (the sum runs over the corners in :func:`box_fraction`'s order).
+    a row the level set's corners are shared: the upper four corners of face k are the
+    lower four of face k + 1, so a cut face costs four square roots, not eight, and their
+    two sums are carried (:func:`_corner_plane`; the level set of ``box_fraction`` to
+    rounding, its corners summed in another order).
     """
     g = ghosts
     n = (vel.shape[1] - 2 * g, vel.shape[2] - 2 * g, vel.shape[3] - 2 * g)
