@@ -98,18 +98,26 @@ def machine_code_gathers(kernel) -> dict[str, int]:
     """Gather/scatter instructions per compiled signature of ``kernel`` (a fresh copy is
     compiled only for signatures loaded from numba's cache: a cold run reads the code it
     compiled anyway, and the check costs no second compilation)."""
-    options = {k: v for k, v in kernel.targetoptions.items() if k not in ("cache", "nopython")}
-    fresh = None
-    counts = {}
-    for sig in kernel.signatures:
-        asm = _asm(kernel, sig)
-        if asm is None:
-            if fresh is None:
-                fresh = numba.njit(**options)(kernel.py_func)
-            fresh.compile(sig)
-            asm = fresh.inspect_asm(sig)
-        counts[str(sig)] = len(GATHER.findall(asm))
-    return counts
+    fresh = []
+    return {
+        str(sig): len(GATHER.findall(_machine_code(kernel, sig, fresh)))
+        for sig in kernel.signatures
+    }
+
+
+def _machine_code(kernel, sig, fresh: list) -> str:
+    """The assembly of ``kernel`` for ``sig``: as compiled in this process, else of a copy
+    compiled for it (kept in ``fresh`` for the kernel's other signatures)."""
+    asm = _asm(kernel, sig)
+    if asm is None:
+        if not fresh:
+            options = {
+                k: v for k, v in kernel.targetoptions.items() if k not in ("cache", "nopython")
+            }
+            fresh.append(numba.njit(**options)(kernel.py_func))
+        fresh[0].compile(sig)
+        asm = fresh[0].inspect_asm(sig)
+    return asm
 
 
 @pytest.fixture(scope="module")
@@ -140,3 +148,23 @@ def test_the_check_sees_a_gather():
     if not features.get("avx512f", False):
         pytest.skip("LLVM's cost model emits gathers for this loop on AVX-512 hosts only")
     assert GATHER.search(asm), "an indexed read compiled to no gather on an AVX2 host"
+
+
+def test_the_stencil_refresh_rows_are_vectorised_without_gathers():
+    """The moving markers' roma3 rows (``stencils._roma3_rows``: contiguous arrays, no
+    branch) compile to packed arithmetic, square roots included, and no gather."""
+    import platform
+
+    from saltation_cli.kernels.ibm import stencils
+
+    n = 64
+    xs = np.linspace(0.1, 0.9, n)
+    w0, w1, w2, base = (np.empty(n) for _ in range(4))
+    ok = np.empty(n, np.bool_)
+    stencils._roma3_rows(xs, n, 0.5, 20.0, 15.0, w0, w1, w2, base, ok)
+    kernel = stencils._roma3_rows
+    assert all(n_ == 0 for n_ in machine_code_gathers(kernel).values())
+    if platform.machine() not in ("x86_64", "AMD64"):
+        pytest.skip("packed square roots are checked on x86-64")
+    asm = _machine_code(kernel, kernel.signatures[0], [])
+    assert re.search(r"\bv?sqrtpd\b", asm), "the rows' square roots are not vectorised"

@@ -219,12 +219,40 @@ def build_stencils(
 
 
 @njit(cache=True, error_model="numpy")
+def _roma3_rows(xs, n, stag, inv_h_a, hi, w0, w1, w2, base, ok):
+    """The roma3 rows of n wrapped coordinates ``xs`` along one axis at once: for
+    ``q = x / h + stag``, ``i0 = floor(q + 1/2)``, ``r = i0 - q`` the weights
+    ``(2 + 3 r - s) / 6``, ``(1 + s) / 3``, ``(2 - 3 r - s) / 6``, ``s = sqrt(1 - 3 r^2)``
+    (Roma et al. 1999; the same operations as :func:`_fill_axis`'s inline path, so the
+    same bits) into ``w0, w1, w2``, ``i0`` into ``base``, and into ``ok`` whether that
+    path applies (``2 < q < hi`` and no zero weight). Contiguous arrays and no branch:
+    LLVM vectorises it (4 lanes, square roots included)."""
+    for j in range(n):
+        q = xs[j] * inv_h_a + stag
+        f = np.floor(q + 0.5)
+        r = f - q
+        root = math.sqrt(max(0.0, 1.0 - 3.0 * r * r))
+        a0 = (2.0 + 3.0 * r - root) * (1.0 / 6.0)
+        a2 = (2.0 - 3.0 * r - root) * (1.0 / 6.0)
+        w0[j] = a0
+        w1[j] = (1.0 + root) * (1.0 / 3.0)
+        w2[j] = a2
+        base[j] = f
+        ok[j] = (q > 2.0) & (q < hi) & (a0 != 0.0) & (a2 != 0.0)
+
+
+@njit(cache=True, error_model="numpy")
 def _refresh_run(
     centres, velocity, omega, owner, offsets, inv_h, kernel_id, periodic, wrap, lengths,
     shape, ghosts, positions, target, idx, wts, cnt, p0, p1,
 ):  # fmt: skip
     """:func:`refresh_markers` of the markers p0..p1-1 (one thread's share: a function of
-    its own, which the parallel loop calls, compiles in a fraction of the time inlined)."""
+    its own, which the parallel loop calls, compiles in a fraction of the time inlined).
+
+    Positions and targets first; then for roma3 the six rows of all the share's markers
+    by :func:`_roma3_rows` (vectorised: 0.41x the time of the rows one marker at a time
+    on the ``bench ibm`` bed) and a marker whose rows do not all take that path (a wall's
+    clipping, a zero weight) by :func:`_fill_axis`; other kernels by :func:`_fill_axis`."""
     ii = np.empty(MAXW, np.uint64)
     ww = np.empty(MAXW)
     shift = ghosts - 1
@@ -242,10 +270,51 @@ def _refresh_run(
                 if x >= lengths[a]:  # rounding up to L
                     x = 0.0
             positions[p, a] = x
-            _fill_axis(
-                p, a, x, inv_h[a], kernel_id, periodic[a], wrap[a], lengths[a], shape[a],
-                shift, idx, wts, cnt, ii, ww,
+    n = p1 - p0
+    if kernel_id != KERNEL_ROMA3 or idx.shape[2] != 3:
+        for p in range(p0, p1):
+            for a in range(3):
+                _fill_axis(
+                    p, a, positions[p, a], inv_h[a], kernel_id, periodic[a], wrap[a],
+                    lengths[a], shape[a], shift, idx, wts, cnt, ii, ww,
+                )  # fmt: skip
+        return
+    xs = np.empty(n)
+    w = np.empty((6, 3, n))
+    base = np.empty((6, n))
+    ok = np.empty((6, n), np.bool_)
+    for a in range(3):
+        for j in range(n):
+            xs[j] = positions[p0 + j, a]
+        hi = shape[a] - 2 * shift - 3.0
+        for s in range(2):
+            row = 2 * a + s
+            _roma3_rows(
+                xs, n, 0.5 * s, inv_h[a], hi, w[row, 0], w[row, 1], w[row, 2], base[row],
+                ok[row],
             )  # fmt: skip
+    for j in range(n):
+        p = p0 + j
+        good = True
+        for row in range(6):
+            good = good & ok[row, j]
+        if good:
+            for row in range(6):
+                a = row // 2
+                m = np.int64(base[row, j]) - 1 + shift
+                idx[p, row, 0] = _wrapped(m, wrap[a], shape[a], shift)
+                idx[p, row, 1] = _wrapped(m + 1, wrap[a], shape[a], shift)
+                idx[p, row, 2] = _wrapped(m + 2, wrap[a], shape[a], shift)
+                wts[p, row, 0] = w[row, 0, j]
+                wts[p, row, 1] = w[row, 1, j]
+                wts[p, row, 2] = w[row, 2, j]
+                cnt[p, row] = 3
+        else:
+            for a in range(3):
+                _fill_axis(
+                    p, a, positions[p, a], inv_h[a], kernel_id, periodic[a], wrap[a],
+                    lengths[a], shape[a], shift, idx, wts, cnt, ii, ww,
+                )  # fmt: skip
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
