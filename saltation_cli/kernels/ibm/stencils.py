@@ -48,6 +48,29 @@ MAXW = 6  # stencil points per axis (4 needed for peskin4, +slack at integer off
 CHUNK = 256  # markers per task of the parallel loops over markers
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _roma3_weights(q):
+    """(i0, w0, w1, w2) of the 3-point kernel at the fractional index q: the points
+    i0 - 1, i0, i0 + 1 around the nearest index ``i0 = floor(q + 1/2)`` (a float),
+    ``r = i0 - q`` in [-1/2, 1/2], the weights ``(2 + 3 r - s) / 6``, ``(1 + s) / 3``,
+    ``(2 - 3 r - s) / 6`` with ``s = sqrt(1 - 3 r^2)`` (Roma et al. 1999; support
+    |r| < 3/2). Scalars only: the one formula of every stencil builder."""
+    i0 = np.floor(q + 0.5)
+    r = i0 - q
+    root = math.sqrt(max(0.0, 1.0 - 3.0 * r * r))
+    w0 = (2.0 + 3.0 * r - root) * (1.0 / 6.0)
+    w1 = (1.0 + root) * (1.0 / 3.0)  # >= 1/3
+    w2 = (2.0 - 3.0 * r - root) * (1.0 / 6.0)
+    return i0, w0, w1, w2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _inline_top(n_stored, shift):
+    """The fractional indices q with ``2 < q < _inline_top`` take the roma3 rows unclipped
+    (i0 - 1 .. i0 + 1 inside the one-ghost layout's n + 2 stored indices)."""
+    return n_stored - 2 * shift - 3.0
+
+
 @njit(cache=True, error_model="numpy")
 def _axis_stencil(
     x, stag, inv_h_a, kernel_id, periodic_a, length_a, n_stored, shift, idx, wts
@@ -68,16 +91,9 @@ def _axis_stencil(
     if not (q > -1.0e15 and q < 1.0e15):  # nan/inf: no stencil (nor a loop over one)
         return 0
     if kernel_id == KERNEL_ROMA3:
-        # support |r| < 3/2: the points i0 - 1, i0, i0 + 1 around the nearest index i0,
-        # r = i0 - q in [-1/2, 1/2]; all three weights share sqrt(1 - 3 r^2)
-        i0 = math.floor(q + 0.5)
-        r = i0 - q
-        root = math.sqrt(max(0.0, 1.0 - 3.0 * r * r))
-        lo = i0 - 1
+        i0, wts[0], wts[1], wts[2] = _roma3_weights(q)
+        lo = np.int64(i0) - 1
         npt = 3
-        wts[0] = (2.0 + 3.0 * r - root) * (1.0 / 6.0)
-        wts[1] = (1.0 + root) * (1.0 / 3.0)
-        wts[2] = (2.0 - 3.0 * r - root) * (1.0 / 6.0)
     elif kernel_id == KERNEL_PESKIN4:
         # support |r| < 2: the points f - 1 .. f + 2, f = floor(q), d = q - f in [0, 1);
         # all four weights share sqrt(1 + 4 d - 4 d^2)
@@ -133,6 +149,18 @@ def _wrapped(i, wrap_a, n_stored, shift):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _store_row3(p, row, m, w0, w1, w2, wrap_a, n_stored, shift, idx, wts):
+    """Row ``row`` of marker p: the stored indices m, m + 1, m + 2 (:func:`_wrapped`) and
+    the weights w0, w1, w2."""
+    idx[p, row, 0] = _wrapped(m, wrap_a, n_stored, shift)
+    idx[p, row, 1] = _wrapped(m + 1, wrap_a, n_stored, shift)
+    idx[p, row, 2] = _wrapped(m + 2, wrap_a, n_stored, shift)
+    wts[p, row, 0] = w0
+    wts[p, row, 1] = w1
+    wts[p, row, 2] = w2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _fill_axis(
     p, a, x, inv_h_a, kernel_id, periodic_a, wrap_a, length_a, n_stored, shift, idx, wts, cnt,
     ii, ww,
@@ -150,22 +178,12 @@ def _fill_axis(
         q = x * inv_h_a + 0.5 * s  # the one-ghost layout's: weights independent of g
         # inside, the stencil i0 - 1 .. i0 + 1 needs no clipping (in the one-ghost layout's
         # n + 2 stored indices, as before the ghosts: the same stencils)
-        fast = kernel_id == KERNEL_ROMA3 and q > 2.0 and q < n_stored - 2 * shift - 3.0
+        fast = kernel_id == KERNEL_ROMA3 and q > 2.0 and q < _inline_top(n_stored, shift)
         if fast:
-            i0 = math.floor(q + 0.5)
-            r = i0 - q
-            root = math.sqrt(max(0.0, 1.0 - 3.0 * r * r))
-            w0 = (2.0 + 3.0 * r - root) * (1.0 / 6.0)
-            w1 = (1.0 + root) * (1.0 / 3.0)  # >= 1/3
-            w2 = (2.0 - 3.0 * r - root) * (1.0 / 6.0)
-            m = i0 - 1 + shift
+            i0, w0, w1, w2 = _roma3_weights(q)
+            m = np.int64(i0) - 1 + shift
             if w0 != 0.0 and w2 != 0.0:  # the common case: straight stores
-                idx[p, row, 0] = _wrapped(m, wrap_a, n_stored, shift)
-                idx[p, row, 1] = _wrapped(m + 1, wrap_a, n_stored, shift)
-                idx[p, row, 2] = _wrapped(m + 2, wrap_a, n_stored, shift)
-                wts[p, row, 0] = w0
-                wts[p, row, 1] = w1
-                wts[p, row, 2] = w2
+                _store_row3(p, row, m, w0, w1, w2, wrap_a, n_stored, shift, idx, wts)
                 c = 3
             else:  # a marker on a half index: zero weights are left out
                 c = 0
@@ -220,24 +238,16 @@ def build_stencils(
 
 @njit(cache=True, error_model="numpy")
 def _roma3_rows(xs, n, stag, inv_h_a, hi, w0, w1, w2, base, ok):
-    """The roma3 rows of n wrapped coordinates ``xs`` along one axis at once: for
-    ``q = x / h + stag``, ``i0 = floor(q + 1/2)``, ``r = i0 - q`` the weights
-    ``(2 + 3 r - s) / 6``, ``(1 + s) / 3``, ``(2 - 3 r - s) / 6``, ``s = sqrt(1 - 3 r^2)``
-    (Roma et al. 1999; the same operations as :func:`_fill_axis`'s inline path, so the
-    same bits) into ``w0, w1, w2``, ``i0`` into ``base``, and into ``ok`` whether that
-    path applies (``2 < q < hi`` and no zero weight). Contiguous arrays and no branch:
-    LLVM vectorises it (4 lanes, square roots included)."""
+    """The roma3 rows (:func:`_roma3_weights`) of n wrapped coordinates ``xs`` along one
+    axis at once, ``q = x / h + stag``: the weights into ``w0, w1, w2``, i0 into ``base``,
+    and into ``ok`` whether :func:`_fill_axis`'s inline path applies (``2 < q < hi`` and
+    no zero weight). Contiguous arrays and no branch: LLVM vectorises it (4 lanes, square
+    roots included)."""
     for j in range(n):
         q = xs[j] * inv_h_a + stag
-        f = np.floor(q + 0.5)
-        r = f - q
-        root = math.sqrt(max(0.0, 1.0 - 3.0 * r * r))
-        a0 = (2.0 + 3.0 * r - root) * (1.0 / 6.0)
-        a2 = (2.0 - 3.0 * r - root) * (1.0 / 6.0)
+        base[j], a0, w1[j], a2 = _roma3_weights(q)
         w0[j] = a0
-        w1[j] = (1.0 + root) * (1.0 / 3.0)
         w2[j] = a2
-        base[j] = f
         ok[j] = (q > 2.0) & (q < hi) & (a0 != 0.0) & (a2 != 0.0)
 
 
@@ -286,7 +296,7 @@ def _refresh_run(
     for a in range(3):
         for j in range(n):
             xs[j] = positions[p0 + j, a]
-        hi = shape[a] - 2 * shift - 3.0
+        hi = _inline_top(shape[a], shift)
         for s in range(2):
             row = 2 * a + s
             _roma3_rows(
@@ -302,12 +312,10 @@ def _refresh_run(
             for row in range(6):
                 a = row // 2
                 m = np.int64(base[row, j]) - 1 + shift
-                idx[p, row, 0] = _wrapped(m, wrap[a], shape[a], shift)
-                idx[p, row, 1] = _wrapped(m + 1, wrap[a], shape[a], shift)
-                idx[p, row, 2] = _wrapped(m + 2, wrap[a], shape[a], shift)
-                wts[p, row, 0] = w[row, 0, j]
-                wts[p, row, 1] = w[row, 1, j]
-                wts[p, row, 2] = w[row, 2, j]
+                _store_row3(
+                    p, row, m, w[row, 0, j], w[row, 1, j], w[row, 2, j], wrap[a], shape[a],
+                    shift, idx, wts,
+                )  # fmt: skip
                 cnt[p, row] = 3
         else:
             for a in range(3):
