@@ -107,19 +107,19 @@ def _row_cell(x, inv_h_a, ncell):
 
 
 @njit(cache=True)
-def _sort_by(key, nslab, nx, order, start):
-    """``order`` = the markers by ``key`` (slab s * nx), stable; ``start`` the slab
-    offsets; returns nslab."""
-    nm = key.shape[0]
+def _sort_by_slab(slab, nslab, order, start):
+    """``order`` = the markers by their ``slab``, stable; ``start`` the slab offsets;
+    returns nslab."""
+    nm = slab.shape[0]
     count = np.zeros(nslab + 1, np.int64)
     for p in range(nm):
-        count[key[p] // nx + 1] += 1
+        count[slab[p] + 1] += 1
     for s in range(nslab):
         count[s + 1] += count[s]
     for s in range(nslab + 1):
         start[s] = count[s]
     for p in range(nm):
-        s = key[p] // nx
+        s = slab[p]
         order[count[s]] = p
         count[s] += 1
     return nslab
@@ -151,22 +151,22 @@ def stencil_slabs(
     ny = int(lengths[1] * inv_h[1]) + 2
     nz = int(lengths[2] * inv_h[2]) + 2
     nx = span + 2  # x cells 0..span+1 (a base cell k covers the x cells k and k + 1)
-    slab_base = np.empty(span, np.int64)  # slab s holds the base cells k * nslab // span == s
+    slab_of = np.empty(span, np.int64)  # slab s holds the base cells k * nslab // span == s
     for k in range(span):
-        slab_base[k] = ((k * nslab) // span) * nx
-    key_yz = np.empty(nm, np.int32)
-    key_sx = np.empty(nm, np.int32)
+        slab_of[k] = (k * nslab) // span
+    key_yz = np.empty(nm if by_cell else 0, np.int32)
+    key_sx = np.empty(nm, np.int32)  # the slab, with by_cell slab * nx + x cell
     for t in prange((nm + CHUNK - 1) // CHUNK):
         for p in range(t * CHUNK, min(nm, (t + 1) * CHUNK)):
             k = marker_cell(markers[p, 0], 0.5, inv_h[0], periodic[0], lengths[0], span)
             if by_cell:
                 y = _row_cell(markers[p, 1], inv_h[1], ny)
                 key_yz[p] = y * nz + _row_cell(markers[p, 2], inv_h[2], nz)
-                key_sx[p] = slab_base[k] + _row_cell(markers[p, 0], inv_h[0], nx)
+                key_sx[p] = slab_of[k] * nx + _row_cell(markers[p, 0], inv_h[0], nx)
             else:
-                key_sx[p] = slab_base[k]
+                key_sx[p] = slab_of[k]
     if not by_cell:
-        return _sort_by(key_sx, nslab, nx, order, start)
+        return _sort_by_slab(key_sx, nslab, order, start)
     count = np.zeros(max(ny * nz, nslab * nx) + 1, np.int32)
     for p in range(nm):
         count[key_yz[p] + 1] += 1
