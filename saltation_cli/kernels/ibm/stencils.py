@@ -260,9 +260,9 @@ def _refresh_run(
     its own, which the parallel loop calls, compiles in a fraction of the time inlined).
 
     Positions and targets first; then for roma3 the six rows of all the share's markers
-    by :func:`_roma3_rows` (vectorised: 0.41x the time of the rows one marker at a time
-    on the ``bench ibm`` bed) and a marker whose rows do not all take that path (a wall's
-    clipping, a zero weight) by :func:`_fill_axis`; other kernels by :func:`_fill_axis`."""
+    by :func:`_roma3_rows` (vectorised: under half the time of the rows one marker at a
+    time on the ``bench ibm`` bed), a marker whose rows do not all take that path (a
+    wall's clipping, a zero weight) and other kernels by :func:`_fill_axis`."""
     ii = np.empty(MAXW, np.uint64)
     ww = np.empty(MAXW)
     shift = ghosts - 1
@@ -281,39 +281,37 @@ def _refresh_run(
                     x = 0.0
             positions[p, a] = x
     n = p1 - p0
-    if kernel_id != KERNEL_ROMA3 or idx.shape[2] != 3:
-        for p in range(p0, p1):
-            for a in range(3):
-                _fill_axis(
-                    p, a, positions[p, a], inv_h[a], kernel_id, periodic[a], wrap[a],
-                    lengths[a], shape[a], shift, idx, wts, cnt, ii, ww,
+    # the rows by _roma3_rows where they apply, the rest by _fill_axis: one loop, so that
+    # _fill_axis is inlined once (each inlined copy is seconds of compilation)
+    roma3 = kernel_id == KERNEL_ROMA3 and idx.shape[2] == 3
+    m = n if roma3 else 0
+    xs = np.empty(m)
+    w = np.empty((6, 3, m))
+    base = np.empty((6, m))
+    ok = np.empty((6, m), np.bool_)
+    if roma3:
+        for a in range(3):
+            for j in range(n):
+                xs[j] = positions[p0 + j, a]
+            hi = _inline_top(shape[a], shift)
+            for s in range(2):
+                row = 2 * a + s
+                _roma3_rows(
+                    xs, n, 0.5 * s, inv_h[a], hi, w[row, 0], w[row, 1], w[row, 2], base[row],
+                    ok[row],
                 )  # fmt: skip
-        return
-    xs = np.empty(n)
-    w = np.empty((6, 3, n))
-    base = np.empty((6, n))
-    ok = np.empty((6, n), np.bool_)
-    for a in range(3):
-        for j in range(n):
-            xs[j] = positions[p0 + j, a]
-        hi = _inline_top(shape[a], shift)
-        for s in range(2):
-            row = 2 * a + s
-            _roma3_rows(
-                xs, n, 0.5 * s, inv_h[a], hi, w[row, 0], w[row, 1], w[row, 2], base[row],
-                ok[row],
-            )  # fmt: skip
     for j in range(n):
         p = p0 + j
-        good = True
-        for row in range(6):
-            good = good & ok[row, j]
+        good = roma3
+        if roma3:
+            for row in range(6):
+                good = good & ok[row, j]
         if good:
             for row in range(6):
                 a = row // 2
-                m = np.int64(base[row, j]) - 1 + shift
+                i0 = np.int64(base[row, j]) - 1 + shift
                 _store_row3(
-                    p, row, m, w[row, 0, j], w[row, 1, j], w[row, 2, j], wrap[a], shape[a],
+                    p, row, i0, w[row, 0, j], w[row, 1, j], w[row, 2, j], wrap[a], shape[a],
                     shift, idx, wts,
                 )  # fmt: skip
                 cnt[p, row] = 3
