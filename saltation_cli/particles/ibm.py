@@ -23,7 +23,9 @@ from saltation_cli.domain import Domain, ghosts_for_kernel
 from saltation_cli.halo import Halo
 from saltation_cli.kernels.coupling import marker_loads
 from saltation_cli.kernels.delta import half_width
-from saltation_cli.kernels.ibm.slabs import stencil_slabs
+from saltation_cli.kernels.halo import WALL_ZERO_SIGNS
+from saltation_cli.kernels.ibm.pipeline import fused_regions, fused_schedule, fused_sweeps
+from saltation_cli.kernels.ibm.slabs import slab_reach, stencil_slabs
 from saltation_cli.kernels.ibm.stencils import (
     CHUNK,
     build_stencils,
@@ -329,6 +331,15 @@ def direct_forcing(
     with the wall ghosts refilled after every sweep. Neighbouring markers share grid
     points, so one sweep leaves a slip; the sweeps reduce it towards zero.
 
+    With a fixed number of sweeps (no ``tolerance``) on one process, x periodic and
+    x-slabs enough (:func:`_fusable`: 2 (4 K + 1) of them, 156 x-cells for K = 3), the
+    sweeps run fused in a wavefront over the x-slabs
+    (:mod:`~saltation_cli.kernels.ibm.pipeline`): every interpolation still sees every
+    spreading of the sweep before and none of its own, so the result is the same to
+    rounding (the spreadings of neighbouring slabs add in another order), while a slab's
+    rows stay in cache through its sweeps (0.74x the sweeps' time on one thread, 0.83x on
+    two, the ``bench ibm`` bed).
+
     Parameters
     ----------
     vel : (3, nx+2g, ny+2g, nz+2g) C-contiguous staggered velocity of ``grid`` (the
@@ -416,6 +427,14 @@ def direct_forcing(
     if grid.comm is not None:
         band = (-int(grid.max_over_ranks(-band[0])), int(grid.max_over_ranks(band[1])))
     halo.fill_velocity(vel, (0, 1, 2) if periodic else walls)
+    if _fusable(grid, st, sweeps, tolerance, measure_last, periodic):
+        history, done = _fused_forcing(
+            vel, grid, st, target, dv, dt, sweeps, measure_last, out, with_out, marker_force
+        )
+        halo.fill_velocity(vel, walls, walls_band=band)
+        if full_halo:
+            halo.fill_velocity(vel)
+        return ForcingResult(float(history[-1]), history, marker_force, done)
     done = 0
     n = 0  # entries of history
     for s in range(sweeps + 1):
@@ -453,6 +472,51 @@ def direct_forcing(
         halo.fill_velocity(vel)
     history = history[:n]
     return ForcingResult(float(history[-1]), history, marker_force, done)
+
+
+def _fusable(grid: Domain, st: MarkerStencils, sweeps, tolerance, measure_last, periodic):
+    """True if :func:`direct_forcing` takes the fused sweeps
+    (:mod:`~saltation_cli.kernels.ibm.pipeline`): a fixed number of sweeps (no tolerance:
+    the stop after a sweep needs the slip of all markers before any spreads), x periodic
+    and wrapped on one process (no periodic halo work between the sweeps), and slabs
+    enough for two regions of the schedule."""
+    stages = sweeps + (1 if measure_last else 0)
+    return (
+        sweeps > 0
+        and tolerance <= 0.0
+        and not periodic
+        and grid.comm is None
+        and bool(st.wrap[0])
+        and st.nslab >= 2
+        and fused_regions(st.nslab, stages) >= 2
+    )
+
+
+def _fused_forcing(vel, grid, st, target, dv, dt, sweeps, measure_last, out, with_out, total):
+    """The sweeps of :func:`direct_forcing` by :func:`~saltation_cli.kernels.ibm.pipeline.
+    fused_sweeps`; returns (history, sweeps done) as the sweeps one after the other would:
+    the history stops at the first sweep whose slip is zero (:func:`direct_forcing`'s stop
+    at ``tolerance`` 0; the sweeps after it added zeros)."""
+    stages = sweeps + (1 if measure_last else 0)
+    ops, first, nreg = fused_schedule(st.nslab, sweeps, stages)
+    walls = np.zeros((2, 4))
+    sides = (st.halo._wall_sides(1, st.band), (True, True))
+    for w, axis in enumerate((1, 2)):
+        if not grid.periodic[axis]:
+            low, high = st.halo.faces[2 * axis], st.halo.faces[2 * axis + 1]
+            on = [1.0 if f else 0.0 for f in sides[w]]
+            walls[w] = (on[0], on[1], WALL_ZERO_SIGNS[low], WALL_ZERO_SIGNS[high])
+    smax = np.zeros((stages, st.nslab))
+    fused_sweeps(
+        vel, st.idx, st.wts, st.cnt, target, 1.0 / dt, st.slip_force, st.order, st.start,
+        st.nslab, int(grid.cells[0]), slab_reach(st.kernel_id), int(grid.ghosts), walls, dv,
+        dt, float(np.prod(st.inv_h)), out, with_out, total, ops, first, nreg, smax,
+    )  # fmt: skip
+    history = smax.max(axis=1)  # NaN if any slab's is
+    stop = np.flatnonzero(history <= 0.0)
+    if len(stop) and stop[0] < sweeps:
+        return history[: stop[0] + 1].copy(), int(stop[0])
+    return history, sweeps
 
 
 def hydrodynamic_load(
