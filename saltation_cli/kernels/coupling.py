@@ -13,7 +13,13 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from saltation_cli.kernels.prefetch import prefetch
 from saltation_cli.kernels.volume_fraction import box_fraction_ref
+
+#: rows of a sphere's box the inner-fluid integrals prefetch ahead of the one they sum
+#: (0.72-0.75x the kernel's time for 1 to 12 rows on the ``bench ibm`` bed, the field
+#: fresh from memory; 3 in the middle)
+PREFETCH_ROWS = 3
 
 
 @njit(cache=True)
@@ -50,12 +56,15 @@ def _corner_plane(q00, q01, q10, q11, ez2, r):
 
 
 @njit(cache=True)
-def _image_inner(vel, cx, cy, cz, r, h, n, dvol, half_diag, acc):
+def _image_inner(vel, cx, cy, cz, r, h, n, dvol, half_diag, acc, flat, strides):
     """Add sum alpha u dV and sum alpha r x u dV over the unknowns of one image (centre
     cx, cy, cz) of a sphere of radius r into ``acc[0:3]`` and ``acc[3:6]``: the loop body
     of :func:`inner_integrals`, a function of its own (numba's parallel lowering of it
     inlined took seconds longer to compile on a first run). The loops are clipped to the
-    unknowns 1..n of every axis; the periodic images do the rest."""
+    unknowns 1..n of every axis; the periodic images do the rest. ``flat`` is the
+    velocity's flat view and ``strides`` = (offset of vel[0, 0, 0, 0], component, x, y
+    strides) in it: each row prefetches the one :data:`PREFETCH_ROWS` ahead."""
+    base, sc, sx, sy = strides
     # control volumes with centre distance d >= r + half_diag are outside (alpha = 0),
     # those with d <= r - half_diag inside (alpha = 1): distance tests on squares, the
     # level set only in the shell between, and each y-z row only over its k-range
@@ -76,6 +85,15 @@ def _image_inner(vel, cx, cy, cz, r, h, n, dvol, half_diag, acc):
             x = (i - s0) * h[0]
             for j in range(lo1, hi1 + 1):
                 y = (j - s1) * h[1]
+                # the row PREFETCH_ROWS ahead (into the next x-plane near its end): its
+                # box's z extent, a cache line (8 values) at a time
+                jn, inx = j + PREFETCH_ROWS, i
+                if jn > hi1:
+                    jn, inx = lo1 + (jn - hi1 - 1), i + 1
+                if inx <= hi0:
+                    o = base + c * sc + inx * sx + jn * sy + lo2
+                    for t in range(0, hi2 - lo2 + 1, 8):
+                        prefetch(flat, o + t)
                 rho2 = (x - cx) * (x - cx) + (y - cy) * (y - cy)
                 if rho2 >= ro2:  # the row misses the sphere's reach
                     continue
@@ -165,9 +183,9 @@ def _image_inner(vel, cx, cy, cz, r, h, n, dvol, half_diag, acc):
 def inner_integrals(vel, ghosts, spheres, centres, radii, h, first, offset, linear, angular):
     """linear[q] = sum alpha u dV, angular[q] = sum alpha r x u dV over sphere spheres[q].
 
-    ``vel`` has ``ghosts`` ghost layers; the sums run over the unknowns of the block, for
-    each of the sphere's images ``offset[first[q]:first[q + 1]]`` (its own centre among
-    them: :func:`~saltation_cli.kernels.images.sphere_copies`, reach
+    ``vel`` (C-contiguous) has ``ghosts`` ghost layers; the sums run over the unknowns
+    of the block, for each of the sphere's images ``offset[first[q]:first[q + 1]]`` (its
+    own centre among them: :func:`~saltation_cli.kernels.images.sphere_copies`, reach
     r + 2 h; a sphere across a periodic seam takes its faces at the other end through its
     image there, and no index is wrapped).
 
@@ -179,11 +197,18 @@ def inner_integrals(vel, ghosts, spheres, centres, radii, h, first, offset, line
     a row the level set's corners are shared: the upper four corners of face k are the
     lower four of face k + 1, so a cut face costs four square roots, not eight, and their
     two sums are carried (:func:`_corner_plane`; the level set of ``box_fraction`` to
-    rounding, its corners summed in another order).
+    rounding, its corners summed in another order). The box's rows are a kilobyte and
+    more apart, which the hardware prefetchers do not follow: each row prefetches the one
+    :data:`PREFETCH_ROWS` ahead (:func:`~saltation_cli.kernels.prefetch.prefetch`).
     """
     g = ghosts
     n = (vel.shape[1] - 2 * g, vel.shape[2] - 2 * g, vel.shape[3] - 2 * g)
     one = vel[:, g - 1 :, g - 1 :, g - 1 :]  # unknown i (1..n) at one[c, i]
+    flat = vel.reshape(-1)
+    sy = vel.shape[3]
+    sx = vel.shape[2] * sy
+    sc = vel.shape[1] * sx
+    strides = ((g - 1) * (sx + sy + 1), sc, sx, sy)  # of one[c, i, j, k] in flat
     dvol = h[0] * h[1] * h[2]
     half_diag = 0.5 * math.sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2])
     for q in prange(spheres.shape[0]):
@@ -192,7 +217,8 @@ def inner_integrals(vel, ghosts, spheres, centres, radii, h, first, offset, line
         for m in range(first[q], first[q + 1]):
             _image_inner(
                 one, centres[p, 0] + offset[m, 0], centres[p, 1] + offset[m, 1],
-                centres[p, 2] + offset[m, 2], radii[p], h, n, dvol, half_diag, acc,
+                centres[p, 2] + offset[m, 2], radii[p], h, n, dvol, half_diag, acc, flat,
+                strides,
             )  # fmt: skip
         linear[q, 0] = acc[0]
         linear[q, 1] = acc[1]
