@@ -39,7 +39,8 @@ def test_schedule_keeps_the_dependencies_of_the_sweeps(nslab, sweeps, last):
     stages = sweeps + int(last)
     ops, first, nreg = fused_schedule(nslab, sweeps, stages)
     assert nreg == fused_regions(nslab, stages)
-    assert nreg == (nslab // (4 * stages + 1) if nslab >= 2 * (4 * stages + 1) else 0)
+    most = nslab // (4 * stages + 1)  # regions of at least 4 S + 1 slabs
+    assert nreg == (0 if most < 2 else 2 ** int(np.log2(most)))  # the largest power of 2
     if nreg == 0:
         assert len(ops) == 0
         return

@@ -16,19 +16,18 @@ and S_k(s) the spreading of sweep k over slab s, the only constraints are, for
 |s - s'| <= 1: I_k(s) after S_j(s') for j < k, and before S_j(s') for j >= k.
 
 Schedule (:func:`fused_schedule`). The periodic ring of nslab slabs is cut into ``nreg``
-regions [a, b) of at least 4 S + 1 slabs (S the interpolation stages: K, or K + 1 when the
-slip after the last sweep is measured). Phase 1: every region runs, on its own thread, a
-trapezoid: I_k over [a + 2k, b - 2k), S_k over [a + 2k + 1, b - 2k - 1), in the wavefront
-order of ticks t = 0, 1, ...: for k = 0 .. S - 1, I_k(a + t - 2k), then S_k(a + t - 2k - 1)
-(the skew of 2 slabs a sweep is the least the constraints allow: within a tick, S_{k-1}
-of the slab after comes before I_k). Phase 2: around every
-region boundary a, the rest, I_k over [a - 2k, a + 2k) and S_k over [a - 2k - 1,
-a + 2k + 1), in the same wavefront order from the zone's first slab a - 2S; these zones
-are a slab apart, so they run in parallel too. The
-regions depend on nslab and S only: the sums are formed in the same order whatever the
-thread count (bit-for-bit independent of it). The wall ghosts the interpolation of a slab
-reads are refilled just before it (:func:`_fill_slab_walls`), from the rows the spreading
-of the sweep before left.
+regions [a, b) (a power of two) of at least 4 S + 1 slabs (S the interpolation stages: K, or
+K + 1 when the slip after the last sweep is measured). Phase 1: every region runs, on its
+own thread, a trapezoid: I_k over [a + 2k, b - 2k), S_k over [a + 2k + 1, b - 2k - 1), in
+the wavefront order of ticks t = 0, 1, ...: for k = 0 .. S - 1, I_k(a + t - 2k), then
+S_k(a + t - 2k - 1) (the skew of 2 slabs a sweep is the least the constraints allow:
+within a tick, S_{k-1} of the slab after comes before I_k). Phase 2: around every region boundary a,
+the rest, I_k over [a - 2k, a + 2k) and S_k over [a - 2k - 1, a + 2k + 1), in the same
+wavefront order from the zone's first slab a - 2S; these zones are a slab apart, so they run
+in parallel too. The regions depend on nslab and S only: the sums are formed in the same
+order whatever the thread count (bit-for-bit independent of it). The wall ghosts the
+interpolation of a slab reads are refilled just before it (:func:`_fill_slab_walls`), from
+the rows the spreading of the sweep before left.
 """
 
 from __future__ import annotations
@@ -43,9 +42,17 @@ INTERP, SPREAD = 0, 1  # the operations of a schedule
 
 @njit(cache=True)
 def fused_regions(nslab, stages):
-    """The number of regions of :func:`fused_schedule` (0: too few slabs for two)."""
-    nreg = nslab // (4 * stages + 1)
-    return nreg if nreg >= 2 else 0
+    """The number of regions of :func:`fused_schedule`: the largest power of two with at
+    least 4 stages + 1 slabs each (0: too few slabs for two). A power of two, so that 1, 2,
+    4, ... threads share them evenly; not the thread count, so that the sums are formed
+    in the same order whatever it is."""
+    most = nslab // (4 * stages + 1)
+    if most < 2:
+        return 0
+    nreg = 2
+    while 2 * nreg <= most:
+        nreg *= 2
+    return nreg
 
 
 @njit(cache=True)
