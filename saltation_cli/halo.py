@@ -166,7 +166,7 @@ class Halo:
         """Fill the ghosts of the staggered velocity (3, *shape) along ``axes`` (the
         periodic ones over the rows of ``band``; the walls' whole). With ``walls_band``
         (j0, j1), of the y walls only those whose ghosts or mirrored rows these rows meet
-        (:meth:`_wall_sides`): for a caller that wrote only there since a whole fill, the
+        (:meth:`wall_sides`): for a caller that wrote only there since a whole fill, the
         others' ghosts still hold their values."""
         band = self._band(band)
         for axis in axes:
@@ -174,7 +174,7 @@ class Halo:
             if low == PERIODIC:  # the three components alike, in one copy
                 self._periodic(vel, axis, band)
                 continue
-            sides = self._wall_sides(axis, walls_band)
+            sides = self.wall_sides(axis, walls_band)
             for c in range(3):
                 f = vel[c]
                 if c == axis:
@@ -182,7 +182,7 @@ class Halo:
                 else:
                     self._mirror(f, axis, _TANGENTIAL_SIGN[low], _TANGENTIAL_SIGN[high], sides)
 
-    def _wall_sides(self, axis: int, walls_band) -> tuple[bool, bool]:
+    def wall_sides(self, axis: int, walls_band) -> tuple[bool, bool]:
         """(low, high): the walls of ``axis`` to fill; with ``walls_band`` (y rows j0..j1-1)
         on the y axis, those whose rows (0 .. 2g - 1 at the low wall, ny - 2g - 1 .. ny - 1
         at the high one, ny the stored rows) come within a row of it."""

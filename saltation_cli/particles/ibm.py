@@ -500,7 +500,7 @@ def _fused_forcing(vel, grid, st, target, dv, dt, sweeps, measure_last, out, wit
     stages = sweeps + (1 if measure_last else 0)
     ops, first, nreg = fused_schedule(st.nslab, sweeps, stages)
     walls = np.zeros((2, 4))
-    sides = (st.halo._wall_sides(1, st.band), (True, True))
+    sides = (st.halo.wall_sides(1, st.band), (True, True))
     for w, axis in enumerate((1, 2)):
         if not grid.periodic[axis]:
             low, high = st.halo.faces[2 * axis], st.halo.faces[2 * axis + 1]
