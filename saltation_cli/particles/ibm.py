@@ -487,8 +487,7 @@ def _fusable(grid: Domain, st: MarkerStencils, sweeps, tolerance, measure_last, 
         and not periodic
         and grid.comm is None
         and bool(st.wrap[0])
-        and st.nslab >= 2
-        and fused_regions(st.nslab, stages) >= 2
+        and fused_regions(st.nslab, stages) > 0
     )
 
 

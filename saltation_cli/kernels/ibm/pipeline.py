@@ -16,18 +16,19 @@ and S_k(s) the spreading of sweep k over slab s, the only constraints are, for
 |s - s'| <= 1: I_k(s) after S_j(s') for j < k, and before S_j(s') for j >= k.
 
 Schedule (:func:`fused_schedule`). The periodic ring of nslab slabs is cut into ``nreg``
-regions [a, b) (a power of two) of at least 4 S + 1 slabs (S the interpolation stages: K, or
-K + 1 when the slip after the last sweep is measured). Phase 1: every region runs, on its
-own thread, a trapezoid: I_k over [a + 2k, b - 2k), S_k over [a + 2k + 1, b - 2k - 1), in
-the wavefront order of ticks t = 0, 1, ...: for k = 0 .. S - 1, I_k(a + t - 2k), then
-S_k(a + t - 2k - 1) (the skew of 2 slabs a sweep is the least the constraints allow:
-within a tick, S_{k-1} of the slab after comes before I_k). Phase 2: around every region boundary a,
-the rest, I_k over [a - 2k, a + 2k) and S_k over [a - 2k - 1, a + 2k + 1), in the same
-wavefront order from the zone's first slab a - 2S; these zones are a slab apart, so they run
-in parallel too. The regions depend on nslab and S only: the sums are formed in the same
-order whatever the thread count (bit-for-bit independent of it). The wall ghosts the
-interpolation of a slab reads are refilled just before it (:func:`_fill_slab_walls`), from
-the rows the spreading of the sweep before left.
+regions [a, b) (a power of two) of at least 4 S + 1 slabs (S the interpolation stages:
+K, or K + 1 when the slip after the last sweep is measured). Phase 1: every region runs,
+on its own thread, a trapezoid: I_k over [a + 2k, b - 2k), S_k over
+[a + 2k + 1, b - 2k - 1), in the wavefront order of ticks t = 0, 1, ...: for
+k = 0 .. S - 1, I_k(a + t - 2k), then S_k(a + t - 2k - 1) (the skew of 2 slabs a sweep
+is the least the constraints allow: within a tick, S_{k-1} of the slab after comes before
+I_k). Phase 2: around every region boundary a, the rest, I_k over [a - 2k, a + 2k) and
+S_k over [a - 2k - 1, a + 2k + 1), in the same wavefront order (:func:`_wavefront`) from
+the zone's first slab a - 2S; these zones are a slab apart, so they run in parallel too.
+The regions depend on nslab and S only: the sums are formed in the same order whatever
+the thread count (bit-for-bit independent of it). The wall ghosts the interpolation of a
+slab reads are refilled just before it (:func:`_fill_slab_walls`), from the rows the
+spreading of the sweep before left.
 """
 
 from __future__ import annotations
@@ -56,6 +57,25 @@ def fused_regions(nslab, stages):
 
 
 @njit(cache=True)
+def _wavefront(ops, n, lo, ticks, sweeps, stages, nslab, i_lo, i_hi, s_lo, s_hi):
+    """Append to ``ops`` (from row n; returns the new n) the wavefront from slab ``lo``
+    (unwrapped): for ticks t and k = 0 .. stages - 1, I_k(lo + t - 2k) if that slab is in
+    [i_lo[k], i_hi[k]), then S_k(lo + t - 2k - 1) if in [s_lo[k], s_hi[k]) (k < sweeps);
+    slabs taken mod nslab."""
+    for t in range(ticks):
+        for k in range(stages):
+            s = lo + t - 2 * k
+            if i_lo[k] <= s < i_hi[k]:
+                ops[n, 0], ops[n, 1], ops[n, 2] = INTERP, k, s % nslab
+                n += 1
+            s -= 1
+            if k < sweeps and s_lo[k] <= s < s_hi[k]:
+                ops[n, 0], ops[n, 1], ops[n, 2] = SPREAD, k, s % nslab
+                n += 1
+    return n
+
+
+@njit(cache=True)
 def fused_schedule(nslab, sweeps, stages):
     """(ops, first, nreg): the fused forcing's operations and their split (module notes).
 
@@ -69,35 +89,22 @@ def fused_schedule(nslab, sweeps, stages):
     nreg = fused_regions(nslab, stages)
     ops = np.empty(((stages + sweeps) * nslab if nreg else 0, 3), np.int64)
     first = np.zeros(2 * nreg + 1, np.int64)
+    k2 = 2 * np.arange(stages)
     n = 0
-    for r in range(nreg):
+    for r in range(nreg):  # phase 1: the trapezoids inside the regions
         first[r] = n
-        a = (r * nslab) // nreg
-        lr = ((r + 1) * nslab) // nreg - a
-        for t in range(lr + 2 * stages + 1):
-            for k in range(stages):
-                s = t - 2 * k
-                if 2 * k <= s < lr - 2 * k:
-                    ops[n, 0], ops[n, 1], ops[n, 2] = INTERP, k, a + s
-                    n += 1
-                s -= 1
-                if k < sweeps and 2 * k + 1 <= s < lr - 2 * k - 1:
-                    ops[n, 0], ops[n, 1], ops[n, 2] = SPREAD, k, a + s
-                    n += 1
-    for r in range(nreg):
+        a, b = (r * nslab) // nreg, ((r + 1) * nslab) // nreg
+        n = _wavefront(
+            ops, n, a, b - a + 2 * stages + 1, sweeps, stages, nslab, a + k2, b - k2,
+            a + k2 + 1, b - k2 - 1,
+        )  # fmt: skip
+    for r in range(nreg):  # phase 2: the zones around the region boundaries
         first[nreg + r] = n
         a = (r * nslab) // nreg
-        lo = a - 2 * stages  # the zone's first slab (unwrapped)
-        for t in range(6 * stages + 1):
-            for k in range(stages):
-                s = lo + t - 2 * k
-                if a - 2 * k <= s < a + 2 * k:
-                    ops[n, 0], ops[n, 1], ops[n, 2] = INTERP, k, s % nslab
-                    n += 1
-                s -= 1
-                if k < sweeps and a - 2 * k - 1 <= s < a + 2 * k + 1:
-                    ops[n, 0], ops[n, 1], ops[n, 2] = SPREAD, k, s % nslab
-                    n += 1
+        n = _wavefront(
+            ops, n, a - 2 * stages, 6 * stages + 1, sweeps, stages, nslab, a - k2, a + k2,
+            a - k2 - 1, a + k2 + 1,
+        )  # fmt: skip
     first[2 * nreg] = n
     return ops, first, nreg
 
